@@ -404,7 +404,8 @@ class Trainer:
             "rec": rot6d_distance(out.pose6d, pose),
             # Dataset contract: joints = FK(betas, pose) + trans, so the true joints need no FK here.
             **lra_losses(self.model.flow, ctx, out.mu, out.log_sigma, pose, z_star, batch["betas"], self.fk,
-                         target_joints=batch["joints"] - batch["trans"].unsqueeze(1)),
+                         target_joints=batch["joints"] - batch["trans"].unsqueeze(1),
+                         latent_trains_mu=tc.lra_latent_trains_mu),
         }
         loss = (tc.w_mjp * parts["mjp"] + tc.w_rec * parts["rec"] + tc.w_lra_nll * parts["lra_nll"]
                 + tc.w_lra_mu * parts["lra_mu"])

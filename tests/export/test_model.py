@@ -192,6 +192,27 @@ def test_one_step_lowers_each_loss(model: FlagModel, batch: dict[str, torch.Tens
         assert after < before, key
 
 
+def test_latent_terms_can_leave_mu_to_the_decoded_pose(model: FlagModel,
+                                                      batch: dict[str, torch.Tensor]) -> None:
+    n = batch["pose"].shape[0]
+    pose = batch["pose"].reshape(n, 66)
+    ctx = model.context(*_cond(batch))
+    with torch.no_grad():
+        z_star = model.flow(pose, ctx)[0]
+    for trains_mu in (True, False):
+        mu = torch.randn(n, 66, requires_grad=True)
+        log_sigma = torch.zeros(n, 66, requires_grad=True)
+        terms = lra_losses(model.flow, ctx, mu, log_sigma, pose, z_star, batch["betas"], SimpleSkeleton(),
+                           latent_trains_mu=trains_mu)
+        g_mu, g_sigma = torch.autograd.grad(terms["lra_nll"] + terms["lra_mu"], (mu, log_sigma),
+                                            allow_unused=True)
+        assert (g_mu is not None and bool(g_mu.abs().max() > 0)) == trains_mu
+        assert g_sigma is not None
+        assert g_sigma.abs().max() > 0  # sigma still learns the spread of z* around mu
+        g_pose = torch.autograd.grad(terms["lra_joints"], mu)[0]
+        assert g_pose.abs().max() > 0
+
+
 def test_inference_api(model: FlagModel, batch: dict[str, torch.Tensor]) -> None:
     obs, betas, vis = _cond(batch)
     pose = batch["pose"].reshape(-1, 66)

@@ -87,6 +87,10 @@ class TrainConfig:
     w_lra_nll: float = 1.0  # lra_nll is already per dimension
     w_lra_mu: float = 0.1
     w_lra_pose: float = 1.0  # pose loss of f(mu_H; c)
+    # False: the latent terms (NLL of z*, ||mu - z*||^2) do not move mu_H, only the decoded pose does.
+    # z* is mostly unpredictable from three trackers (|z*| ~ 8), so pulling mu_H towards it moves the
+    # decoding off the mode; sigma_H still learns how far z* lies from mu_H.
+    lra_latent_trains_mu: bool = True
 
 
 @dataclass

@@ -93,14 +93,17 @@ def mjp_loss(pred: Tensor, target: Tensor, visible: Tensor) -> Tensor:
 
 def lra_losses(flow: ConditionalRealNVP, context: Tensor, mu: Tensor, log_sigma: Tensor, pose: Tensor,
                z_star: Tensor, betas: Tensor, fk: FK | None = None,
-               target_joints: Tensor | None = None) -> dict[str, Tensor]:
+               target_joints: Tensor | None = None, latent_trains_mu: bool = True) -> dict[str, Tensor]:
     """Eq. 8 against the frozen flow's oracle latent z* = f_theta^-1(pose): NLL of z* under N(mu, sigma)
     (per dimension), ||mu - z*||^2 (per dimension), and the pose decoded from mu, f_theta(mu), against
     the true pose: rotations, and with FK root-relative joints and head-relative wrists (`pose_terms`).
-    `target_joints` are the true joints; without them they come from FK of the true pose."""
+    `target_joints` are the true joints; without them they come from FK of the true pose.
+    With `latent_trains_mu` False the two latent terms see mu detached: mu is then moved only by the
+    decoded pose, and sigma learns the spread of z* around it."""
+    mu_latent = mu if latent_trains_mu else mu.detach()
     out = {
-        "lra_nll": gaussian_nll(z_star, mu, log_sigma).mean() / POSE_DIM,
-        "lra_mu": ((mu - z_star) ** 2).mean(),
+        "lra_nll": gaussian_nll(z_star, mu_latent, log_sigma).mean() / POSE_DIM,
+        "lra_mu": ((mu_latent - z_star) ** 2).mean(),
     }
     decoded, _ = flow.inverse(mu, context)
     if fk is None:
