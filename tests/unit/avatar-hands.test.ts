@@ -90,6 +90,35 @@ describe('solve() fit, smoothing and sample continuity', () => {
     expect(energy(moved).start).toBeGreaterThan(energy(last).end);
   });
 
+  it('a stream carries the Jacobian for jacobianReuse frames, then computes it again', async () => {
+    avatar.resetSmoothing();
+    let t = 40_000;
+    const kinds: (string | null)[] = [];
+    const dist: number[] = [];
+    for (let i = 0; i < 7; i++) {
+      // The right hand sweeps 1 cm per frame.
+      const input: TrackingInput = { ...standing, rightHand: { position: [0.55 + 0.01 * i, 1.3, -0.7], quaternion: [0, 0, 0, 1] } };
+      const r = ok(await avatar.solve(input, { fit: 'latent', latentFit: { jacobianReuse: 2 }, time: t }));
+      kinds.push(r.fit.latentJacobian);
+      dist.push(r.fit.wristDistance.right ?? Number.NaN);
+      t += 1000 / 72;
+    }
+    // Computed on the first frame, carried for two, computed again (a refused step would bring it back earlier).
+    expect(kinds[0]).toBe('computed');
+    expect(kinds.filter((k) => k === 'carried').length).toBeGreaterThanOrEqual(2);
+    for (let i = 0; i + 2 < kinds.length; i++) expect(kinds.slice(i, i + 3)).toContain('computed');
+    // The carried frames still track the moving hand.
+    for (const d of dist) expect(d).toBeLessThan(0.05);
+    // Losing a hand drops the carried Jacobian; jacobianReuse 0 computes it every frame.
+    const lost = ok(await avatar.solve({ ...standing, leftHand: null }, { fit: 'latent', time: t }));
+    expect(lost.fit.latentJacobian).toBe('computed');
+    const plain = ok(await avatar.solve({ ...standing, leftHand: null }, { fit: 'latent', latentFit: { jacobianReuse: 0 }, time: t + 14 }));
+    expect(plain.fit.latentJacobian).toBe('computed');
+    await expect(avatar.solve(standing, { fit: 'latent', latentFit: { jacobianReuse: 1.5 } })).rejects.toMatchObject({ field: 'options.latentFit.jacobianReuse' });
+    const none = ok(await avatar.solve(standing, { fit: 'none' }));
+    expect(none.fit.latentJacobian).toBeNull();
+  });
+
   it('IK in solveBatch too, per frame; smoothing is refused there', async () => {
     const [a] = await avatar.solveBatch([standing], { fit: 'ik' });
     expect(a.fit.wristDistance.left).toBeLessThan(1e-4);

@@ -2,8 +2,14 @@ import { describe, expect, it } from 'vitest';
 import { fitLatent, LATENT_FIT_DEFAULTS, observationResidual, RESIDUAL_ROWS } from '../../web/src/fit/index.js';
 import { loadFixture } from './fixtures.js';
 
-interface Fixture {
-  config: { iterations: number; sigma_position: number; sigma_rotation: number; damping: number; step: number };
+interface FitOutcome {
+  z: number[][];
+  steps: number[];
+  energy_end: number[];
+}
+
+interface Fixture extends FitOutcome {
+  config: { iterations: number; sigma_position: number; sigma_rotation: number; damping: number; step: number; jacobian_reuse: number };
   parents: number[];
   rest: number[];
   decoder: { w1: number[]; b1: number[]; w2: number[]; b2: number[]; hidden: number };
@@ -11,11 +17,12 @@ interface Fixture {
   hand_visible: number[][];
   z0: number[][];
   residual_at_z0: number[][];
-  z: number[][];
   pose: number[][];
-  steps: number[];
   energy_start: number[];
-  energy_end: number[];
+  damping: number[];
+  jacobian_age: number[];
+  plain: FitOutcome;
+  next_frame: FitOutcome & { observation: number[][]; energy_start: number[]; jacobian_age: number[] };
 }
 
 const fx = loadFixture<Fixture>('latent-fit.json');
@@ -50,7 +57,16 @@ const options = {
   sigmaRotation: fx.config.sigma_rotation,
   damping: fx.config.damping,
   step: fx.config.step,
+  jacobianReuse: fx.config.jacobian_reuse,
 };
+
+function expectOutcome(res: { z: Float32Array; steps: Uint8Array; energyEnd: Float64Array }, want: FitOutcome): void {
+  expect(Array.from(res.steps)).toEqual(want.steps);
+  for (let i = 0; i < want.z.length; i++) {
+    expect(Math.abs(res.energyEnd[i] - want.energy_end[i]) / want.energy_end[i]).toBeLessThan(1e-4);
+    for (let k = 0; k < 66; k++) expect(res.z[i * 66 + k]).toBeCloseTo(want.z[i][k], 3);
+  }
+}
 
 describe('latent fit, parity with the Python reference (tests/fixtures/latent-fit.json)', () => {
   it('uses the same defaults as the reference fixture except the iteration count it was written with', () => {
@@ -78,6 +94,49 @@ describe('latent fit, parity with the Python reference (tests/fixtures/latent-fi
         expect(res.pose[i * 66 + k]).toBeCloseTo(fx.pose[i][k], 4);
       }
     }
+  });
+
+  it('matches the plain method (finite differences every round) with jacobianReuse 0', async () => {
+    const res = await fitLatent(decode, fx.parents, frames, Float32Array.from(fx.z0.flat()), { ...options, jacobianReuse: 0 });
+    expectOutcome(res, fx.plain);
+    expect(Array.from(res.jacobianAge)).toEqual(fx.jacobian_age);
+  });
+
+  it('continues a stream from the carried Jacobian as the reference does', async () => {
+    const first = await fitLatent(decode, fx.parents, frames, Float32Array.from(fx.z0.flat()), options);
+    expect(Array.from(first.jacobianAge)).toEqual(fx.jacobian_age);
+    fx.damping.forEach((d, i) => expect(first.damping[i]).toBeCloseTo(d, 9));
+    const next = fx.next_frame.observation.map((obs, i) => ({ ...frames[i], observation: obs }));
+    const rows: number[] = [];
+    const counting = (z: Float32Array, r: number) => {
+      rows.push(r);
+      return decode(z);
+    };
+    const res = await fitLatent(counting, fx.parents, next, first.z, options, first);
+    expectOutcome(res, fx.next_frame);
+    fx.next_frame.energy_start.forEach((e, i) => expect(res.energyStart[i]).toBeCloseTo(e, 2));
+    expect(Array.from(res.jacobianAge)).toEqual(fx.next_frame.jacobian_age);
+    // Every frame starts from its carried Jacobian: the first round decodes one row per frame.
+    expect(rows[0]).toBe(1);
+  });
+
+  it('decodes one row per round while the carried Jacobian keeps lowering the energy', async () => {
+    const one = [frames[0]];
+    const first = await fitLatent(decode, fx.parents, one, Float32Array.from(fx.z0[0]), { ...options, iterations: 6 });
+    const rows: number[] = [];
+    const counting = (z: Float32Array, r: number) => {
+      rows.push(r);
+      return decode(z);
+    };
+    const res = await fitLatent(counting, fx.parents, one, first.z, options, first);
+    expect(rows).toEqual([1, 1, 1, 1, 1]);
+    expect(res.steps[0]).toBeGreaterThan(0);
+    expect(res.energyEnd[0]).toBeLessThan(res.energyStart[0]);
+    expect(res.jacobianAge[0]).toBe(1);
+    // Too old to reuse: finite differences again.
+    const stale = await fitLatent(counting, fx.parents, one, first.z, options, { ...first, jacobianAge: [options.jacobianReuse] });
+    expect(stale.jacobianAge[0]).toBe(0);
+    expect(rows[5]).toBe(67);
   });
 
   it('lowers the energy of every frame with a tracked hand and leaves the others alone', async () => {

@@ -3,10 +3,11 @@
 // frame to frame (drifting sample noise, the previous fit's z). Kept apart from avatar.ts, which only
 // calls prepare() and finish().
 import { FlagInputError } from './errors.js';
-import { LATENT_FIT_DEFAULTS, type LatentFitOptions, MAX_FIT_ITERATIONS } from './fit/index.js';
+import type { FitWarmStart } from './engine.js';
+import { LATENT_FIT_DEFAULTS, type LatentFitOptions, MAX_FIT_ITERATIONS, MAX_JACOBIAN_REUSE, RESIDUAL_ROWS } from './fit/index.js';
 import { reachWrists, type WristGoal } from './ik/index.js';
 import { DEVICE_STRIDE, describe } from './input.js';
-import { LEFT_WRIST_JOINT, RIGHT_WRIST_JOINT, type SkeletonData } from './kinematics.js';
+import { LEFT_WRIST_JOINT, POSE_DIM, RIGHT_WRIST_JOINT, type SkeletonData } from './kinematics.js';
 import { matrixToQuaternion } from './math/rotations.js';
 import { LatentDrift, PoseSmoother, SMOOTHING_DEFAULTS, type SmoothingOptions, type SmoothingRestart } from './smoothing/index.js';
 
@@ -54,6 +55,12 @@ export interface FitReport {
    * it ended; null without a fit.
    */
   readonly latentEnergy: { readonly start: number; readonly end: number } | null;
+  /**
+   * Where the fit's Jacobian came from: `'computed'` by finite differences this frame (66 extra model
+   * rows per round), `'carried'` from the previous frames of the stream and secant-updated (one row per
+   * round); null without a fit.
+   */
+  readonly latentJacobian: 'computed' | 'carried' | null;
   /** Arm IK moved at least one arm. */
   readonly ik: boolean;
   /** The filter smoothed this frame; false on its first frame and after a restart (see `smoothingRestart`). */
@@ -96,7 +103,15 @@ function readLatentFit(o: LatentFitOptions | undefined): Required<LatentFitOptio
   if (typeof r.damping !== 'number' || !(r.damping >= 0) || !Number.isFinite(r.damping)) {
     throw new FlagInputError('options.latentFit.damping', `expected a number >= 0, got ${describe(r.damping)}`);
   }
+  if (!Number.isInteger(r.jacobianReuse) || r.jacobianReuse < 0 || r.jacobianReuse > MAX_JACOBIAN_REUSE) {
+    throw new FlagInputError('options.latentFit.jacobianReuse', `expected an integer in [0, ${MAX_JACOBIAN_REUSE}], got ${describe(r.jacobianReuse)}`);
+  }
   return r;
+}
+
+/** 1 when device `d` (1 left, 2 right) of the packed frame is tracked. */
+function handTracked(frames: Float64Array, d: number): number {
+  return frames[d * DEVICE_STRIDE] > 0 ? 1 : 0;
 }
 
 /** Validates the create() options of the post-process; throws FlagInputError naming the field. */
@@ -139,6 +154,9 @@ export class PostProcess {
   // The previous stream frame's fitted latent, its time and head: the next fit starts there.
   private lastZ: Float32Array | null = null;
   private lastDamping = 0;
+  private lastJacobian = new Float64Array(RESIDUAL_ROWS * POSE_DIM);
+  private lastJacobianAge = -1;
+  private readonly lastVisible = new Uint8Array(2);
   private lastZTime = 0;
   private readonly lastZHead = new Float64Array(3);
   private readonly warmGap: number;
@@ -161,24 +179,33 @@ export class PostProcess {
     this.lastZ = null;
   }
 
-  /** The latent a stream frame's fit starts from: the previous frame's, unless it is stale or far. */
-  warmStart(frames: Float64Array, time: number): { z: Float32Array; damping: Float64Array } | null {
+  /**
+   * Where a stream frame's fit starts: the previous frame's latent and damping, unless they are stale or
+   * far, and its Jacobian while the same hands are tracked.
+   */
+  warmStart(frames: Float64Array, time: number): FitWarmStart | null {
     if (this.lastZ === null) return null;
     const dt = (time - this.lastZTime) / 1000;
     const moved = Math.hypot(frames[1] - this.lastZHead[0], frames[2] - this.lastZHead[1], frames[3] - this.lastZHead[2]);
-    return dt > 0 && dt <= this.warmGap && moved <= this.warmTeleport ? { z: this.lastZ.slice(), damping: Float64Array.of(this.lastDamping) } : null;
+    if (!(dt > 0 && dt <= this.warmGap && moved <= this.warmTeleport)) return null;
+    const sameHands = handTracked(frames, 1) === this.lastVisible[0] && handTracked(frames, 2) === this.lastVisible[1];
+    return { z: this.lastZ.slice(), damping: Float64Array.of(this.lastDamping), jacobian: this.lastJacobian.slice(), jacobianAge: Int16Array.of(sameHands ? this.lastJacobianAge : -1) };
   }
 
-  rememberLatent(z: Float32Array, damping: number, frames: Float64Array, time: number): void {
-    this.lastZ = z.slice();
-    this.lastDamping = damping;
+  rememberLatent(warm: { z: Float32Array; damping: number; jacobian: Float64Array; jacobianAge: number }, frames: Float64Array, time: number): void {
+    this.lastZ = warm.z.slice();
+    this.lastDamping = warm.damping;
+    this.lastJacobian.set(warm.jacobian);
+    this.lastJacobianAge = warm.jacobianAge;
+    this.lastVisible[0] = handTracked(frames, 1);
+    this.lastVisible[1] = handTracked(frames, 2);
     this.lastZTime = time;
     this.lastZHead.set(frames.subarray(1, 4));
   }
 
   /**
    * Smoothing (stream only), then IK, on the main body of frame `fo` of `frames`; returns the report.
-   * `latentEnergy` is the latent fit's objective for this frame, null when it did not run.
+   * `latent` is the latent fit's objective for this frame and its Jacobian's age, null when it did not run.
    */
   finish(
     body: PostBody,
@@ -186,7 +213,7 @@ export class PostProcess {
     frames: Float64Array,
     fo: number,
     opts: ParsedPost,
-    latentEnergy: { start: number; end: number } | null,
+    latent: { start: number; end: number; jacobianAge: number } | null,
   ): FitReport {
     let restart: SmoothingRestart = null;
     if (opts.smooth) restart = this.smoother.apply(body, this.skeleton, betas, opts.time, body.canonical.yaw);
@@ -200,8 +227,9 @@ export class PostProcess {
       goal === null ? null : Math.hypot(body.joints[j * 3] - goal.position[0], body.joints[j * 3 + 1] - goal.position[1], body.joints[j * 3 + 2] - goal.position[2]);
     return {
       mode: opts.fit,
-      latent: latentEnergy !== null,
-      latentEnergy,
+      latent: latent !== null,
+      latentEnergy: latent === null ? null : { start: latent.start, end: latent.end },
+      latentJacobian: latent === null ? null : latent.jacobianAge > 0 ? 'carried' : 'computed',
       ik,
       smoothed: opts.smooth && restart === null,
       smoothingRestart: opts.smooth ? restart : null,

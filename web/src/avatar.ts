@@ -14,6 +14,7 @@ import { FlagDisposedError, FlagInputError, FlagLoadError } from './errors.js';
 import { Deadline } from './deadline.js';
 import { resolveAsset, type UrlLike } from './fetch.js';
 import { FRAME_STRIDE, type InputOptions, packFrame, type ResolvedOffsets, resolveInputOptions, type TrackingInput, describe } from './input.js';
+import { RESIDUAL_ROWS } from './fit/index.js';
 import { NUM_BETAS, NUM_JOINTS, POSE_DIM, type SkeletonData } from './kinematics.js';
 import { fetchVerified, loadManifest, type Manifest } from './manifest.js';
 import { axisAngleToMatrix, matrixToAxisAngle } from './math/rotations.js';
@@ -336,8 +337,11 @@ export class FlagAvatar {
     // The main body gets its own arrays: with 'sample' it is also samples[0], which stays as decoded.
     const main = { pose: r.pose.slice(), worldPose: r.worldPose.slice(), translation: r.translation.slice(), joints: r.joints.slice(), quaternions: r.quaternions.slice(), canonical: r.canonical };
     const latent = batch.fitted[i] === 1;
-    if (job.stream && latent) this.post.rememberLatent(batch.mainZ.subarray(0, POSE_DIM), batch.fitDamping[0], job.frames, job.post.time);
-    const energy = latent ? { start: batch.fitEnergy[i * 2], end: batch.fitEnergy[i * 2 + 1] } : null;
+    if (job.stream && latent) {
+      const warm = { z: batch.mainZ.subarray(0, POSE_DIM), damping: batch.fitDamping[0], jacobian: batch.fitJacobian.subarray(0, RESIDUAL_ROWS * POSE_DIM), jacobianAge: batch.fitJacobianAge[0] };
+      this.post.rememberLatent(warm, job.frames, job.post.time);
+    }
+    const energy = latent ? { start: batch.fitEnergy[i * 2], end: batch.fitEnergy[i * 2 + 1], jacobianAge: batch.fitJacobianAge[i] } : null;
     const fit = this.post.finish(main, job.betas, job.frames, i * FRAME_STRIDE, job.post, energy);
     const decoded: PoseSolution = { pose: r.pose, worldPose: r.worldPose, translation: r.translation, joints: r.joints, quaternions: r.quaternions };
     return { ...r, ...main, fit, decoded };

@@ -8,7 +8,7 @@ import { mul3, mulVec3 } from './math/mat3.js';
 import { matrixToAxisAngle, matrixToQuaternion } from './math/rotations.js';
 import type { Condition, FlagModels } from './models.js';
 import { NormalRng } from './rng.js';
-import { fitLatent, type LatentFitOptions, type LatentFitResult } from './fit/index.js';
+import { fitLatent, type LatentFitOptions, type LatentFitResult, type LatentFitWarmStart } from './fit/index.js';
 
 /**
  * Which latent code is decoded as the main result.
@@ -32,8 +32,15 @@ export interface SolveRequest {
    * each): how solve() keeps unseeded samples continuous across frames.
    */
   readonly noise?: Float32Array;
-  /** Fit the main row's latent to the tracked hands (Eq. 10), starting from `warmStart` (n x 66) or the main latent. */
-  readonly fit?: { readonly options: LatentFitOptions; readonly warmStart: { readonly z: Float32Array; readonly damping: Float64Array } | null };
+  /**
+   * Fit the main row's latent to the tracked hands (Eq. 10), starting from `warmStart` (z: n x 66, with
+   * the damping and Jacobian the previous frame's fit ended with) or from the main latent.
+   */
+  readonly fit?: { readonly options: LatentFitOptions; readonly warmStart: FitWarmStart | null };
+}
+
+export interface FitWarmStart extends LatentFitWarmStart {
+  readonly z: Float32Array;
 }
 
 export interface LikelihoodRequest {
@@ -91,6 +98,9 @@ export interface SolveBatch {
   readonly fitted: Uint8Array;
   /** Per frame: the fit's damping at the end, for the next frame's warm start. */
   readonly fitDamping: Float64Array;
+  /** Per frame: the fit's Jacobian at the end (24 x 66) and its age in frames, for the next frame's warm start. */
+  readonly fitJacobian: Float64Array;
+  readonly fitJacobianAge: Int16Array;
   /** Per frame: the fit's objective at its start and end (2), zeros without a fit. */
   readonly fitEnergy: Float64Array;
   /** Wall time of the whole batch where it ran (models + FK), ms: excludes any worker round trip. */
@@ -99,7 +109,7 @@ export interface SolveBatch {
 
 /** Every typed array of a SolveBatch, for postMessage transfer lists. */
 export function batchBuffers(b: SolveBatch): ArrayBuffer[] {
-  return [b.pose, b.worldPose, b.translation, b.joints, b.quaternions, b.uncertainty, b.canonical, b.mu, b.logSigma, b.flags, b.mainZ, b.fitted, b.fitDamping, b.fitEnergy].map(
+  return [b.pose, b.worldPose, b.translation, b.joints, b.quaternions, b.uncertainty, b.canonical, b.mu, b.logSigma, b.flags, b.mainZ, b.fitted, b.fitDamping, b.fitJacobian, b.fitJacobianAge, b.fitEnergy].map(
     (a) => a.buffer as ArrayBuffer,
   );
 }
@@ -209,13 +219,17 @@ export class Engine {
     for (let i = 0; i < n; i++) mainZ.set(z.subarray(i * M * POSE_DIM, i * M * POSE_DIM + POSE_DIM), i * POSE_DIM);
     const fitted = new Uint8Array(n);
     const fitDamping = new Float64Array(n);
+    let fitJacobian: Float64Array = new Float64Array(0);
+    let fitJacobianAge: Int16Array = new Int16Array(n).fill(-1);
     const fitEnergy = new Float64Array(n * 2);
     let fit: LatentFitResult | null = null;
     if (req.fit) {
       const warm = req.fit.warmStart;
-      fit = await this.fitMain(req.fit, cond, req.betas, warm?.z ?? mainZ, warm?.damping);
+      fit = await this.fitMain(req.fit, cond, req.betas, warm?.z ?? mainZ, warm ?? undefined);
       mainZ.set(fit.z);
       fitDamping.set(fit.damping);
+      fitJacobian = fit.jacobian;
+      fitJacobianAge = fit.jacobianAge;
       for (let i = 0; i < n; i++) {
         fitEnergy[i * 2] = fit.energyStart[i];
         fitEnergy[i * 2 + 1] = fit.energyEnd[i];
@@ -254,6 +268,8 @@ export class Engine {
       mainZ,
       fitted,
       fitDamping,
+      fitJacobian,
+      fitJacobianAge,
       fitEnergy,
       computeMs: 0,
     };
@@ -307,14 +323,14 @@ export class Engine {
     return out;
   }
 
-  private fitMain(fit: NonNullable<SolveRequest['fit']>, cond: Condition, betas: Float64Array, z0: Float32Array, damping0?: Float64Array): Promise<LatentFitResult> {
+  private fitMain(fit: NonNullable<SolveRequest['fit']>, cond: Condition, betas: Float64Array, z0: Float32Array, warm?: LatentFitWarmStart): Promise<LatentFitResult> {
     const frames = Array.from({ length: cond.batch }, (_, i) => {
       const rest = new Float64Array(POSE_DIM);
       restJointsFor(this.skeleton, betas, i * NUM_BETAS, rest);
       return { observation: cond.observation.subarray(i * 27, (i + 1) * 27), handVisible: cond.handVisible.subarray(i * 2, i * 2 + 2), rest };
     });
     const decode = (zz: Float32Array, rows: number) => this.models.decode(zz, repeatCondition(cond, rows));
-    return fitLatent(decode, this.skeleton.parents, frames, z0, fit.options, damping0);
+    return fitLatent(decode, this.skeleton.parents, frames, z0, fit.options, warm);
   }
 }
 

@@ -17,7 +17,7 @@ from flag_avatar.evaluate.flag import FlagModel, full_visibility
 from flag_avatar.evaluate.kinematics import HEAD, Kinematics, fk
 from flag_avatar.evaluate.methods import Prediction, flag_latent_mu
 from flag_avatar.hands.ik import reach_wrists
-from flag_avatar.hands.latent_fit import LatentFitConfig, fit_latent
+from flag_avatar.hands.latent_fit import RESIDUAL_ROWS, LatentFitConfig, fit_latent
 from flag_avatar.hands.one_euro import OneEuroParams, one_euro_step
 
 FPS = 30.0  # the dataset's frame rate (metrics.jitter)
@@ -58,11 +58,14 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
     z = torch.zeros(n, mu.shape[1], dtype=torch.float64)
     damping = torch.full((n,), cfg.damping, dtype=torch.float64)
     pose = torch.zeros(n, mu.shape[1], dtype=torch.float64)
+    jac = torch.zeros(n, RESIDUAL_ROWS, mu.shape[1], dtype=torch.float64)
+    age = torch.full((n,), -1, dtype=torch.long)
     for idx in _steps(split):
         first = _run_start(split, idx)
         prev = np.maximum(idx - 1, 0)
         z0 = torch.where(first[:, None], mu[idx], z[prev])
         d0 = torch.where(first, torch.full_like(damping[idx], cfg.damping), damping[prev])
+        a0 = torch.where(first, torch.full_like(age[idx], -1), age[prev])
         obs, betas, v = split.obs[idx], split.betas[idx], vis[idx]
 
         def decode(rows: Tensor, obs: Tensor = obs, betas: Tensor = betas, v: Tensor = v) -> Tensor:
@@ -71,8 +74,9 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
             with torch.no_grad():
                 return model.generate(rows.reshape(b * k, d), rep(obs), rep(betas), rep(v)).reshape(b, k, d)
 
-        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0)
+        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0, jac[prev], a0)
         z[idx], damping[idx], pose[idx] = res.z, res.damping, res.pose
+        jac[idx], age[idx] = res.jacobian, res.jacobian_age
     return pose.float()
 
 

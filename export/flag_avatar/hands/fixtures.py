@@ -8,6 +8,8 @@ the fixture tests the fit itself and does not change when the model is retrained
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import torch
 from torch import Tensor
 
@@ -52,6 +54,12 @@ def latent_fit_vectors(seed: int = 0) -> dict:
     z0 = (z_true + 0.7 * torch.randn(n, 66, generator=g, dtype=torch.float64)).float().double()
     res = fit_latent(dec, rest, obs, vis, z0, CONFIG)
     r0 = observation_residual(rest, dec(z0[:, None])[:, 0].double(), obs, vis, CONFIG)
+    plain = fit_latent(dec, rest, obs, vis, z0, replace(CONFIG, jacobian_reuse=0))
+    # The next frame of a stream: the hands move 2 cm, the fit starts from this frame's latent, damping and
+    # Jacobian (one frame old now), so it decodes one row per round.
+    obs_next = obs.clone()
+    obs_next[:, 1:, 6:9] += 0.02 * torch.randn(n, 2, 3, generator=g, dtype=torch.float64) * vis[..., None]
+    warm = fit_latent(dec, rest, obs_next, vis, res.z, CONFIG, res.damping, res.jacobian, res.jacobian_age)
     return {
         "about": "latent fit (web/src/fit, flag_avatar.hands.latent_fit) on a synthetic decoder; "
         "regenerate with python -m flag_avatar.hands.fixtures",
@@ -61,6 +69,7 @@ def latent_fit_vectors(seed: int = 0) -> dict:
             "sigma_rotation": CONFIG.sigma_rotation,
             "damping": CONFIG.damping,
             "step": CONFIG.step,
+            "jacobian_reuse": CONFIG.jacobian_reuse,
         },
         "parents": list(PARENTS),
         "rest": rest[0].reshape(-1).tolist(),
@@ -80,6 +89,22 @@ def latent_fit_vectors(seed: int = 0) -> dict:
         "steps": res.steps.tolist(),
         "energy_start": res.energy_start.tolist(),
         "energy_end": res.energy_end.tolist(),
+        "damping": res.damping.tolist(),
+        "jacobian_age": res.jacobian_age.tolist(),
+        "plain": {
+            "about": "jacobian_reuse 0: finite differences in every round",
+            "z": plain.z.tolist(),
+            "steps": plain.steps.tolist(),
+            "energy_end": plain.energy_end.tolist(),
+        },
+        "next_frame": {
+            "observation": obs_next.reshape(n, -1).tolist(),
+            "z": warm.z.tolist(),
+            "steps": warm.steps.tolist(),
+            "energy_start": warm.energy_start.tolist(),
+            "energy_end": warm.energy_end.tolist(),
+            "jacobian_age": warm.jacobian_age.tolist(),
+        },
     }
 
 

@@ -5,6 +5,12 @@ of the decoded pose. Each Levenberg-Marquardt round decodes the candidate z + dz
 difference neighbours z + dz + h e_k in one batch; the candidate is taken when it lowers E (damping / 10)
 and refused otherwise (damping x 10, a shorter step from the Jacobian already at hand). The step solves
 (J^T J + (1 + lambda) I) dz = -(J^T r + z). Candidates are rounded to float32, as the ONNX flow sees them.
+
+In a stream the Jacobian changes little from one frame to the next, and computing it is 66 of the 67 rows
+each round decodes. So a frame may start from the previous frame's Jacobian (`jacobian0`, at most
+`cfg.jacobian_reuse` frames old) and decode one row per round, keeping the Jacobian current with Broyden's
+secant update after every step. A frame without a usable carried Jacobian (none, too old, or one whose
+step was refused) computes it by finite differences in every round, as the plain method does.
 """
 
 from __future__ import annotations
@@ -34,6 +40,9 @@ class LatentFitConfig:
     sigma_rotation: float = 0.1  # 6D units
     damping: float = 0.1  # initial lambda
     step: float = 0.01  # finite-difference step in z
+    # Frames a Jacobian may serve (secant-updated) after the one whose finite differences computed it;
+    # 0 renews it by finite differences in every round, the plain Levenberg-Marquardt.
+    jacobian_reuse: int = 4
 
 
 @dataclass
@@ -44,6 +53,8 @@ class LatentFitResult:
     energy_start: Tensor  # (B,)
     energy_end: Tensor  # (B,)
     damping: Tensor  # (B,) for the next frame's warm start
+    jacobian: Tensor  # (B,24,66) at z, for the next frame's warm start
+    jacobian_age: Tensor  # (B,) frames since it was last computed by finite differences
 
 
 def observation_residual(
@@ -73,9 +84,12 @@ def fit_latent(
     z0: Tensor,
     cfg: LatentFitConfig = LatentFitConfig(),
     damping0: Tensor | None = None,
+    jacobian0: Tensor | None = None,
+    age0: Tensor | None = None,
 ) -> LatentFitResult:
     """Fits every frame with a tracked hand; frames without one keep z0. Float64 throughout. `damping0`
-    (B,) continues a previous frame's damping (warm start), default `cfg.damping`."""
+    (B,) continues a previous frame's damping (warm start), default `cfg.damping`; `jacobian0` (B,24,66)
+    and `age0` (B,) its Jacobian and that Jacobian's age (a negative age: none carried)."""
     n, d = z0.shape
     rest, obs, vis = rest.double(), obs.double(), vis.double()
     active = (vis > 0.5).any(-1)
@@ -87,7 +101,16 @@ def fit_latent(
     lam = (
         torch.full((n,), cfg.damping, dtype=torch.float64) if damping0 is None else damping0.double().clone()
     )
-    jac = torch.zeros(n, RESIDUAL_ROWS, d, dtype=torch.float64)
+    if jacobian0 is None or age0 is None:
+        jac = torch.zeros(n, RESIDUAL_ROWS, d, dtype=torch.float64)
+        age = torch.full((n,), -1, dtype=torch.long)
+    else:
+        jac, age = jacobian0.double().clone(), age0.long().clone()
+    # A carried Jacobian serves only while it is young enough; the others are renewed in round 0.
+    need_fd = (age < 0) | (age >= cfg.jacobian_reuse)
+    age = torch.where(need_fd, torch.zeros_like(age), age + 1)
+    have = ~need_fd  # frames holding a Jacobian (carried, or computed here)
+    r_at = torch.zeros(n, RESIDUAL_ROWS, dtype=torch.float64)  # residual at z
     grad = torch.zeros(n, d, dtype=torch.float64)
     step = torch.zeros(n, d, dtype=torch.float64)
     has_step = torch.zeros(n, dtype=torch.bool)
@@ -97,7 +120,9 @@ def fit_latent(
     for it in range(cfg.iterations + 1):
         last = it == cfg.iterations
         cand = _f32(z + torch.where(has_step[:, None], step, torch.zeros_like(step)))
-        rows = cand[:, None] if last else torch.cat([cand[:, None], _f32(cand[:, None] + cfg.step * eye)], 1)
+        # One batch for all frames: finite-difference rows whenever some tracked frame needs them.
+        fd = not last and bool((need_fd & active).any())
+        rows = torch.cat([cand[:, None], _f32(cand[:, None] + cfg.step * eye)], 1) if fd else cand[:, None]
         k = rows.shape[1]
         out = decode(rows.float()).double().reshape(n, k, d)
         res = observation_residual(
@@ -112,22 +137,37 @@ def fit_latent(
             accept = has_step & (e < energy)
             steps = steps + accept.long()
             lam = torch.where(accept, (lam / 10).clamp_min(MIN_DAMPING), torch.where(has_step, lam * 10, lam))
+            if not fd:
+                jac = torch.where(has_step[:, None, None], _broyden(jac, cand - z, r0 - r_at), jac)
+            # A refused step says the carried Jacobian misleads: renew it from the next round on.
+            need_fd = need_fd | (has_step & ~accept)
         energy = torch.where(accept, e, energy)
         z = torch.where(accept[:, None], cand, z)
+        r_at = torch.where(accept[:, None], r0, r_at)
         pose = torch.where(accept[:, None], out[:, 0], pose)
+        if fd:
+            fresh = accept & active
+            jac_new = ((res[:, 1:] - r0[:, None]) / cfg.step).transpose(1, 2)  # (B,24,66)
+            jac = torch.where(fresh[:, None, None], jac_new, jac)
+            age = torch.where(fresh, torch.zeros_like(age), age)
+            have = have | fresh
         has_step = torch.zeros(n, dtype=torch.bool)
         if last:
             break
-        fresh = accept & active
-        jac_new = ((res[:, 1:] - r0[:, None]) / cfg.step).transpose(1, 2)  # (B,24,66)
-        jac = torch.where(fresh[:, None, None], jac_new, jac)
-        g_new = z + (jac_new.transpose(1, 2) @ r0[..., None])[..., 0]
-        grad = torch.where(fresh[:, None], g_new, grad)
+        grad = z + (jac.transpose(1, 2) @ r_at[..., None])[..., 0]
         a = (1 + lam)[:, None, None]
         dual = jac @ jac.transpose(1, 2) + a * torch.eye(RESIDUAL_ROWS, dtype=torch.float64)
         y = torch.linalg.solve(dual, (jac @ grad[..., None]))
         step = -(grad - (jac.transpose(1, 2) @ y)[..., 0]) / a[..., 0]
         has_step = active.clone()
     return LatentFitResult(
-        z=z, pose=pose, steps=steps, energy_start=energy_start, energy_end=energy, damping=lam
+        z=z, pose=pose, steps=steps, energy_start=energy_start, energy_end=energy, damping=lam,
+        jacobian=jac, jacobian_age=torch.where(active & have, age, torch.full_like(age, -1)),
     )
+
+
+def _broyden(jac: Tensor, s: Tensor, y: Tensor) -> Tensor:
+    """Broyden's rank-one update: the least change to J (B,24,66) with J s = y for the step s (B,66)."""
+    ss = s.square().sum(-1).clamp_min(1e-30)
+    miss = y - (jac @ s[..., None])[..., 0]
+    return jac + miss[..., None] * (s / ss[:, None])[:, None, :]

@@ -1,12 +1,16 @@
 // Latent-space fitting in the browser (paper Eq. 10): minimise over z
 //   E(z) = 0.5 |r(g(z; c))|^2 + 0.5 |z|^2
 // with r the weighted head/hand residual of the decoded pose (objective.ts) and g the flow. The ONNX
-// flow has no gradients, so each damped Gauss-Newton iteration decodes z and z + h e_k for every latent
+// flow has no gradients, so a damped Gauss-Newton round decodes z and z + h e_k for every latent
 // dimension k in one batched call (forward differences), then solves
 //   (J^T J + (1 + lambda) I) dz = -(J^T r + z)
 // through its 24 x 24 dual, (J J^T + (1 + lambda) I) y = J g, dz = -(g - J^T y) / (1 + lambda).
 // A step that raises E is not taken: lambda grows tenfold and a shorter step is tried; a step taken
-// divides it by ten. export/flag_avatar/hands/latent_fit.py is the reference.
+// divides it by ten. In a stream the Jacobian changes little between frames and is 66 of the 67 rows a
+// round decodes, so a frame may start from the previous frame's (at most `jacobianReuse` frames old),
+// decode one row per round and keep it current with Broyden's secant update; a frame without one, or
+// whose step was refused, goes back to finite differences. export/flag_avatar/hands/latent_fit.py is
+// the reference.
 import { POSE_DIM } from '../kinematics.js';
 import { observationResidual, RESIDUAL_ROWS, type ObjectiveWeights } from './objective.js';
 
@@ -21,10 +25,16 @@ export interface LatentFitOptions {
   readonly damping?: number;
   /** Finite-difference step in z. Default 0.01. */
   readonly step?: number;
+  /**
+   * Stream frames a Jacobian may serve, secant-updated, after the frame that computed it by finite
+   * differences; 0 computes it in every round (about 30x the model rows). Default 4.
+   */
+  readonly jacobianReuse?: number;
 }
 
-export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.1, damping: 0.1, step: 0.01 };
+export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.1, damping: 0.1, step: 0.01, jacobianReuse: 4 };
 export const MAX_FIT_ITERATIONS = 10;
+export const MAX_JACOBIAN_REUSE = 64;
 
 /** One frame of the fit: its canonical observation and rest skeleton. */
 export interface FitFrame {
@@ -42,6 +52,16 @@ export interface FitFrame {
  */
 export type BatchDecode = (z: Float32Array, rows: number) => Promise<Float32Array>;
 
+/** Where the previous frame's fit ended, per frame: what a stream frame starts from. */
+export interface LatentFitWarmStart {
+  /** Per frame: the damping to start with. */
+  readonly damping: ArrayLike<number>;
+  /** frames x 24 x 66: the Jacobian at the start latent. */
+  readonly jacobian: Float64Array;
+  /** Per frame: frames since that Jacobian was computed by finite differences; -1 for none. */
+  readonly jacobianAge: ArrayLike<number>;
+}
+
 export interface LatentFitResult {
   /** frames x 66: the fitted latents (the start for frames without a tracked hand). */
   readonly z: Float32Array;
@@ -54,14 +74,18 @@ export interface LatentFitResult {
   readonly energyEnd: Float64Array;
   /** Per frame: the damping the next step would use; pass it back with the next frame's warm start. */
   readonly damping: Float64Array;
+  /** frames x 24 x 66: the Jacobian at `z`, for the next frame's warm start. */
+  readonly jacobian: Float64Array;
+  /** Per frame: its age in frames (0: computed by finite differences in this fit), -1 without a tracked hand. */
+  readonly jacobianAge: Int16Array;
 }
 
 const D = POSE_DIM;
 const M = RESIDUAL_ROWS;
 
 /**
- * Fits every frame that has a tracked hand, starting from `z0` (frames x 66) with damping `damping0`
- * per frame (default `options.damping`).
+ * Fits every frame that has a tracked hand, starting from `z0` (frames x 66) with `warm`'s damping and
+ * Jacobian per frame (default: `options.damping`, no Jacobian).
  */
 export async function fitLatent(
   decode: BatchDecode,
@@ -69,7 +93,7 @@ export async function fitLatent(
   frames: readonly FitFrame[],
   z0: Float32Array,
   options: LatentFitOptions = {},
-  damping0?: ArrayLike<number>,
+  warm?: Partial<LatentFitWarmStart>,
 ): Promise<LatentFitResult> {
   const o = { ...LATENT_FIT_DEFAULTS, ...options };
   const w: ObjectiveWeights = { sigmaPosition: o.sigmaPosition, sigmaRotation: o.sigmaRotation };
@@ -80,23 +104,37 @@ export async function fitLatent(
   const steps = new Uint8Array(n);
   const energyStart = new Float64Array(n);
   const energy = new Float64Array(n);
-  const lambda = damping0 ? Float64Array.from(damping0) : new Float64Array(n).fill(o.damping);
-  // Per frame, at the accepted point: the Jacobian, the gradient J^T r + z, and the proposed step.
-  const J = new Float64Array(n * M * D);
+  const lambda = warm?.damping ? Float64Array.from(warm.damping) : new Float64Array(n).fill(o.damping);
+  // Per frame: the Jacobian at z, the residual there, the gradient J^T r + z, and the proposed step.
+  const carried = warm?.jacobian !== undefined && warm.jacobianAge !== undefined;
+  const J = carried ? Float64Array.from(warm.jacobian as Float64Array) : new Float64Array(n * M * D);
+  const age = new Int16Array(n);
+  const needFd = new Uint8Array(n);
+  const have = new Uint8Array(n); // frames holding a Jacobian (carried, or computed here)
+  for (let f = 0; f < n; f++) {
+    const a0 = carried ? (warm.jacobianAge as ArrayLike<number>)[f] : -1;
+    needFd[f] = a0 < 0 || a0 >= o.jacobianReuse ? 1 : 0;
+    have[f] = 1 - needFd[f];
+    age[f] = needFd[f] ? 0 : a0 + 1;
+  }
+  const rAt = new Float64Array(n * M);
   const g = new Float64Array(n * D);
   const step = new Float64Array(n * D);
   const hasStep = new Uint8Array(n);
   const r0 = new Float64Array(M), r1 = new Float64Array(M);
+  const s = new Float64Array(D);
   const R = 1 + D;
   const zb = new Float32Array(n * R * D);
 
-  // Round k decodes each frame's candidate (z + step) with its finite-difference neighbours, so an
-  // accepted candidate comes with its Jacobian in the same model call. A rejected one raises the
-  // damping and the next candidate reuses the Jacobian it already has (Levenberg-Marquardt).
+  // Each round decodes every frame's candidate (z + step), with its finite-difference neighbours when
+  // some tracked frame needs a fresh Jacobian, so an accepted candidate comes with its Jacobian in the
+  // same model call. A refused one raises the damping and the next candidate reuses the Jacobian at hand.
   for (let it = 0; it <= o.iterations; it++) {
     const last = it === o.iterations;
-    const rows = last ? 1 : R;
-    const buf = last ? new Float32Array(n * D) : zb;
+    let fd = false;
+    for (let f = 0; f < n && !last; f++) if (needFd[f] && active[f]) fd = true;
+    const rows = fd ? R : 1;
+    const buf = fd ? zb : new Float32Array(n * D);
     for (let f = 0; f < n; f++) {
       const base = f * rows * D;
       for (let k = 0; k < D; k++) buf[base + k] = z[f * D + k] + (hasStep[f] ? step[f * D + k] : 0);
@@ -113,6 +151,8 @@ export async function fitLatent(
     for (let f = 0; f < n; f++) {
       const fr = frames[f];
       const base = f * rows * D;
+      const Jf = J.subarray(f * M * D, (f + 1) * M * D);
+      const rf = rAt.subarray(f * M, (f + 1) * M);
       observationResidual(parents, fr.rest, out, base, fr.observation, 0, fr.handVisible, 0, w, r0, 0);
       let e = 0;
       for (let k = 0; k < M; k++) e += 0.5 * r0[k] * r0[k];
@@ -120,6 +160,14 @@ export async function fitLatent(
       const first = it === 0;
       const accept = first || (hasStep[f] === 1 && e < energy[f]);
       if (first) energyStart[f] = e;
+      if (!first && hasStep[f]) {
+        if (!fd) {
+          for (let k = 0; k < D; k++) s[k] = buf[base + k] - z[f * D + k];
+          broyden(Jf, s, r0, rf);
+        }
+        // A refused step says the carried Jacobian misleads: renew it from the next round on.
+        if (!accept) needFd[f] = 1;
+      }
       if (accept) {
         if (!first) {
           steps[f]++;
@@ -127,25 +175,27 @@ export async function fitLatent(
         }
         energy[f] = e;
         for (let k = 0; k < D; k++) z[f * D + k] = buf[base + k];
+        rf.set(r0);
         pose.set(out.subarray(base, base + D), f * D);
       } else if (hasStep[f]) {
         lambda[f] *= 10;
       }
-      hasStep[f] = 0;
-      if (last || !active[f]) continue;
-      const Jf = J.subarray(f * M * D, (f + 1) * M * D);
-      const gf = g.subarray(f * D, (f + 1) * D);
-      if (accept) {
+      if (fd && accept && active[f]) {
         // Jacobian columns by forward differences around the accepted point.
         for (let c = 0; c < D; c++) {
           observationResidual(parents, fr.rest, out, base + (1 + c) * D, fr.observation, 0, fr.handVisible, 0, w, r1, 0);
           for (let k = 0; k < M; k++) Jf[k * D + c] = (r1[k] - r0[k]) / o.step;
         }
-        for (let c = 0; c < D; c++) {
-          let s = z[f * D + c];
-          for (let k = 0; k < M; k++) s += Jf[k * D + c] * r0[k];
-          gf[c] = s;
-        }
+        age[f] = 0;
+        have[f] = 1;
+      }
+      hasStep[f] = 0;
+      if (last || !active[f]) continue;
+      const gf = g.subarray(f * D, (f + 1) * D);
+      for (let c = 0; c < D; c++) {
+        let t = z[f * D + c];
+        for (let k = 0; k < M; k++) t += Jf[k * D + c] * rf[k];
+        gf[c] = t;
       }
       dampedStep(Jf, gf, 1 + lambda[f], step.subarray(f * D, (f + 1) * D));
       hasStep[f] = 1;
@@ -153,7 +203,21 @@ export async function fitLatent(
     }
     if (!proposed) break;
   }
-  return { z: Float32Array.from(z), pose, steps, energyStart, energyEnd: energy, damping: lambda };
+  for (let f = 0; f < n; f++) if (!active[f] || !have[f]) age[f] = -1;
+  return { z: Float32Array.from(z), pose, steps, energyStart, energyEnd: energy, damping: lambda, jacobian: J, jacobianAge: age };
+}
+
+/** Broyden's rank-one update of J (24 x 66) in place: the least change with J s = r1 - r0. */
+function broyden(J: Float64Array, s: Float64Array, r1: Float64Array, r0: Float64Array): void {
+  let ss = 0;
+  for (let c = 0; c < D; c++) ss += s[c] * s[c];
+  ss = Math.max(ss, 1e-30);
+  for (let k = 0; k < M; k++) {
+    let js = 0;
+    for (let c = 0; c < D; c++) js += J[k * D + c] * s[c];
+    const miss = (r1[k] - r0[k] - js) / ss;
+    for (let c = 0; c < D; c++) J[k * D + c] += miss * s[c];
+  }
 }
 
 const A = new Float64Array(M * M);
