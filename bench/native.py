@@ -98,14 +98,32 @@ def write_json(path: Path, data: Any) -> None:
 
 
 # -- inputs ------------------------------------------------------------------------------------------
+def consecutive_window(clip: np.ndarray, frame: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """Indices of n consecutive frames of one clip (arrays sorted by clip, frame), the start drawn with
+    `seed` among all windows that fit; the longest run when none is n long."""
+    cut = np.flatnonzero((np.diff(clip) != 0) | (np.diff(frame) != 1)) + 1
+    starts, ends = np.r_[0, cut], np.r_[cut, len(clip)]
+    fits = [(s, e) for s, e in zip(starts, ends, strict=True) if e - s >= n]
+    if not fits:
+        s, e = max(zip(starts, ends, strict=True), key=lambda r: r[1] - r[0])
+        return np.arange(s, e)
+    windows = np.array([e - s - n + 1 for s, e in fits])
+    k = int(np.random.default_rng(seed).integers(windows.sum()))
+    run = int(np.searchsorted(np.cumsum(windows), k, side="right"))
+    first = fits[run][0] + k - (int(np.cumsum(windows)[run - 1]) if run else 0)
+    return np.arange(first, first + n)
+
+
 def load_inputs(n: int, seed: int) -> dict[str, Any]:
-    """n fixed frames: validation frames when the dataset is built, else synthetic stick-figure frames."""
+    """n fixed frames: consecutive validation frames of one clip when the dataset is built (the streamed
+    options warm-start from the previous frame, as they would in a headset), else synthetic frames."""
     if VAL.exists():
         with np.load(VAL) as d:
-            total = d["obs"].shape[0]
-            idx = np.sort(np.random.default_rng(seed).choice(total, size=min(n, total), replace=False))
+            clip, frame = np.asarray(d["clip_id"]), np.asarray(d["frame"])
+            idx = consecutive_window(clip, frame, n, seed)
             arrays = {k: np.asarray(d[k][idx], dtype=np.float32) for k in ("obs", "betas", "pose")}
-        source = f"{rel(VAL)} ({len(idx)} frames, seed {seed})"
+            name = str(d["clip_names"][clip[idx[0]]])
+        source = f"{rel(VAL)} ({len(idx)} consecutive frames of clip {name!r}, seed {seed})"
     else:
         from flag_avatar.model.synthetic import synthetic_arrays
 
