@@ -88,4 +88,44 @@ describe('FlagAvatar with worker: true in Chromium', () => {
     expect(outcome.disposedError).toBe('FlagDisposedError');
     expect(errors).toEqual([]);
   });
+
+  it('a worker killed mid-stream: the waiting solve and the next ones reject with FlagWorkerError, nothing hangs', async () => {
+    const outcome = (await page.evaluate(`(async (src) => {
+      const lib = await import(src);
+      // Keep a handle on the workers the page starts, to kill the library's the way a browser would.
+      const started = [];
+      const Native = globalThis.Worker;
+      globalThis.Worker = class extends Native {
+        constructor(...args) {
+          super(...args);
+          started.push(this);
+        }
+      };
+      const input = {
+        head: { position: [0, 1.6, 0], quaternion: [0, 0, 0, 1] },
+        leftHand: { position: [-0.25, 1.1, -0.3], quaternion: [0, 0, 0, 1] },
+        rightHand: { position: [0.25, 1.1, -0.3], quaternion: [0, 0, 0, 1] },
+      };
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: true, numThreads: 1, workerTimeoutMs: 1500, warmup: 0 });
+      globalThis.Worker = Native;
+      let solved = 0;
+      for (let i = 0; i < 10; i++) if ((await avatar.solve(input)).status === 'ok') solved++;
+      const mine = started.find((w) => w instanceof Native);
+      const t0 = performance.now();
+      const pending = avatar.solve(input, { latent: 'sample', samples: 32 });
+      mine.terminate();
+      const first = await pending.then(() => null, (e) => ({ name: e.name, reason: e.reason, isClass: e instanceof lib.FlagWorkerError, ms: performance.now() - t0 }));
+      const next = await avatar.solve(input).then(() => null, (e) => ({ name: e.name, reason: e.reason }));
+      await avatar.dispose();
+      return { solved, workers: started.length, first, next };
+    })(${JSON.stringify(entry)})`)) as { solved: number; workers: number; first: { name: string; reason: string; isClass: boolean; ms: number } | null; next: { name: string; reason: string } | null };
+    expect(outcome.solved).toBe(10);
+    expect(outcome.workers).toBeGreaterThanOrEqual(1);
+    // Killed before it answered (a 32-sample solve takes far longer than posting terminate()).
+    expect(outcome.first).toMatchObject({ name: 'FlagWorkerError', reason: 'unresponsive', isClass: true });
+    expect(outcome.first?.ms).toBeGreaterThanOrEqual(1400);
+    expect(outcome.first?.ms).toBeLessThan(10_000);
+    expect(outcome.next).toEqual({ name: 'FlagWorkerError', reason: 'unresponsive' });
+    expect(errors).toEqual([]);
+  });
 });

@@ -1,6 +1,6 @@
 import { describe, expect, it } from 'vitest';
 import type { SolveBatch, SolveRequest } from '../../web/src/engine.js';
-import { FlagDisposedError, FlagError, FlagInputError, FlagLoadError, FlagTimeoutError, serializeError } from '../../web/src/errors.js';
+import { FlagDisposedError, FlagError, FlagInputError, FlagLoadError, FlagTimeoutError, FlagWorkerError, serializeError } from '../../web/src/errors.js';
 import type { FromWorker, ToWorker } from '../../web/src/protocol.js';
 import { LatestWinsQueue, SUPERSEDED } from '../../web/src/queue.js';
 import { type WorkerLike, WorkerRunner } from '../../web/src/worker-client.js';
@@ -120,6 +120,10 @@ class FakeWorker implements WorkerLike {
     if (type === 'message') this.onMessage = listener as (ev: MessageEvent<FromWorker>) => void;
     else this.onError = listener as (ev: ErrorEvent) => void;
   }
+  /** A message the worker sends on its own (a heartbeat). */
+  send(m: FromWorker): void {
+    this.onMessage?.({ data: m } as MessageEvent<FromWorker>);
+  }
   crash(message: string): void {
     this.onError?.({ message } as ErrorEvent);
   }
@@ -178,6 +182,49 @@ describe('WorkerRunner', () => {
     setTimeout(() => controller.abort(reason), 20);
     await expect(started).rejects.toBe(reason);
     expect(silent.terminated).toBe(true);
+  });
+
+  it('takes a worker that goes silent with a call waiting for dead: typed error, terminated, later calls too', async () => {
+    // Answers init, then nothing: what a killed worker looks like from the page (no event at all).
+    const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id } : null));
+    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton, undefined, 60);
+    const started = performance.now();
+    const err = await runner.solve(request()).catch((e: unknown) => e);
+    expect(err).toBeInstanceOf(FlagWorkerError);
+    expect(err).toBeInstanceOf(FlagError);
+    expect((err as FlagWorkerError).reason).toBe('unresponsive');
+    expect(performance.now() - started).toBeGreaterThanOrEqual(55);
+    expect(w.terminated).toBe(true);
+    await expect(runner.solve(request())).rejects.toBe(err);
+    // Disposing afterwards does not hang either.
+    await expect(runner.release()).resolves.toBeUndefined();
+  });
+
+  it('heartbeats keep a long call alive; an idle worker is never timed out', async () => {
+    let solveId = -1;
+    const w = new FakeWorker((m) => {
+      if (m.type === 'init') return { type: 'ok', id: m.id };
+      if (m.type === 'solve') solveId = m.id;
+      return null;
+    });
+    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton, undefined, 60);
+    await new Promise((r) => setTimeout(r, 150)); // idle: nothing is waiting, nothing to time out
+    const p = runner.solve(request());
+    for (let i = 0; i < 5; i++) {
+      await new Promise((r) => setTimeout(r, 30));
+      w.send({ type: 'busy', id: solveId });
+    }
+    w.send({ type: 'ok', id: solveId, batch: emptyBatch });
+    await expect(p).resolves.toBe(emptyBatch);
+    expect(w.terminated).toBe(false);
+  });
+
+  it('a crash is a FlagWorkerError too', async () => {
+    const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id } : null));
+    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton);
+    const p = runner.solve(request());
+    w.crash('out of memory');
+    await expect(p).rejects.toMatchObject({ name: 'FlagWorkerError', reason: 'crashed' });
   });
 
   it('reports the thread count the worker answered init with', async () => {

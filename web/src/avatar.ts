@@ -23,7 +23,7 @@ import { FlagModels, type ModelBytes, type ModelUrls, type RuntimeOptions } from
 import type { Runner } from './protocol.js';
 import { LatestWinsQueue, type Superseded } from './queue.js';
 import { randomSeed } from './rng.js';
-import { type WorkerLike, WorkerRunner } from './worker-client.js';
+import { DEFAULT_WORKER_TIMEOUT_MS, type WorkerLike, WorkerRunner } from './worker-client.js';
 import { FlagBody, loadBody } from './avatar-body.js';
 import { type FitReport, type ParsedPost, type PostCreateOptions, PostProcess, type PostSolveOptions, readPostCreateOptions, readPostOptions } from './avatar-post.js';
 
@@ -51,6 +51,13 @@ export interface CreateOptions extends RuntimeOptions, PostCreateOptions {
    * the stage that stalled and stops what it started (downloads, the worker). Default 180000 (3 minutes).
    */
   timeoutMs?: number;
+  /**
+   * With `worker: true`: how long a solve may wait without a word from the worker (its replies, and
+   * heartbeats between model runs of a long batch), ms, or `Infinity`. Past it the worker is taken for
+   * dead (killed, hung): it is terminated, and that solve and every later call reject with a
+   * FlagWorkerError. Default 15000.
+   */
+  workerTimeoutMs?: number;
   /** Solves run inside create() so the first real ones run at steady-state speed. Default 8; 0 skips it. */
   warmup?: number;
 }
@@ -198,9 +205,13 @@ export class FlagAvatar {
     if (typeof warmup !== 'number' || !Number.isInteger(warmup) || warmup < 0 || warmup > MAX_WARMUP) {
       throw new FlagInputError('options.warmup', `expected an integer in [0, ${MAX_WARMUP}], got ${describe(warmup)}`);
     }
+    const workerTimeoutMs = options.workerTimeoutMs ?? DEFAULT_WORKER_TIMEOUT_MS;
+    if (typeof workerTimeoutMs !== 'number' || !(workerTimeoutMs > 0)) {
+      throw new FlagInputError('options.workerTimeoutMs', `expected a positive number of milliseconds (or Infinity), got ${describe(workerTimeoutMs)}`);
+    }
     const deadline = new Deadline(timeoutMs);
     try {
-      return await FlagAvatar.load(options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
+      return await FlagAvatar.load(options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline, workerTimeoutMs);
     } finally {
       deadline.clear();
     }
@@ -214,6 +225,7 @@ export class FlagAvatar {
     bodyKind: 'web' | 'full',
     warmup: number,
     deadline: Deadline,
+    workerTimeoutMs: number,
   ): Promise<FlagAvatar> {
     const { signal } = deadline;
     const base = resolveAsset(options.modelBaseUrl ?? defaultModelBaseUrl(), MODEL_FOLDERS[options.model ?? 'default']);
@@ -246,7 +258,7 @@ export class FlagAvatar {
     const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
     const started = await deadline.run(
       'runtime',
-      startRunner(options.worker === true, models, urls, runtime, body.skeleton, signal),
+      startRunner(options.worker === true, models, urls, runtime, body.skeleton, signal, workerTimeoutMs),
       (late) => late.runner.release(),
     );
     const post = new PostProcess(body.skeleton, postOptions);
@@ -387,11 +399,12 @@ async function startRunner(
   runtime: RuntimeOptions,
   skeleton: SkeletonData,
   signal: AbortSignal,
+  workerTimeoutMs: number,
 ): Promise<{ runner: Runner; worker: boolean; numThreads: number }> {
   if (wantWorker && typeof Worker !== 'undefined') {
     // Vite (dev and build) bundles the worker from this pattern; the module needs `type: 'module'`.
     const worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'flag-avatar' });
-    const runner = await WorkerRunner.start(worker as unknown as WorkerLike, models, urls, runtime, skeleton, signal);
+    const runner = await WorkerRunner.start(worker as unknown as WorkerLike, models, urls, runtime, skeleton, signal, workerTimeoutMs);
     return { runner, worker: true, numThreads: runner.numThreads };
   }
   const loaded = await FlagModels.create(models, urls, runtime);

@@ -52,6 +52,22 @@ export class FlagTimeoutError extends FlagError {
   }
 }
 
+export type WorkerFailure = 'crashed' | 'unresponsive';
+
+/**
+ * The inference worker is gone: it `'crashed'` (an error event: out of memory, a failed load) or went
+ * `'unresponsive'` (no word from it for `workerTimeoutMs` while a call was waiting, e.g. it was killed).
+ * The call in flight and every later one reject with it; dispose the avatar and create a new one.
+ */
+export class FlagWorkerError extends FlagError {
+  readonly reason: WorkerFailure;
+  constructor(reason: WorkerFailure, message: string) {
+    super(`inference worker ${reason === 'crashed' ? 'failed' : 'stopped answering'}: ${message}`);
+    this.name = 'FlagWorkerError';
+    this.reason = reason;
+  }
+}
+
 /** Plain-data form of an error, for postMessage (structured clone drops the subclass). */
 export interface SerializedError {
   name: string;

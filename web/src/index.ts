@@ -4,7 +4,7 @@ export type { CreateOptions, ModelChoice, SolveOptions, SolveResult, SolvedPose,
 export { FlagBody } from './avatar-body.js';
 export type { BodyPoseInput } from './avatar-body.js';
 export type { SkeletonData } from './kinematics.js';
-export { FlagError, FlagInputError, FlagLoadError, FlagDisposedError, FlagTimeoutError } from './errors.js';
+export { FlagError, FlagInputError, FlagLoadError, FlagDisposedError, FlagTimeoutError, FlagWorkerError } from './errors.js';
 export type { CreateStage } from './errors.js';
 export type { TrackingInput, DeviceInput, PoseTransform, MatrixTransform, XrPoseLike, Untracked, Vec3Like, QuatLike, InputConvention, InputOptions, DeviceOffset } from './input.js';
 export { MAX_COORDINATE } from './input.js';

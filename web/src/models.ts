@@ -73,6 +73,9 @@ export interface Condition {
 }
 
 export class FlagModels {
+  /** Called after every model run: how a worker tells the page it is still working on a long call. */
+  onRun: (() => void) | null = null;
+
   private constructor(
     private readonly ort: OrtModule,
     private readonly lra: Ort.InferenceSession,
@@ -135,16 +138,19 @@ export class FlagModels {
 
   async latentRegion(c: Condition): Promise<{ mu: Float32Array; logSigma: Float32Array }> {
     const out = await this.lra.run(this.feeds(c));
+    this.onRun?.();
     return { mu: out.mu.data as Float32Array, logSigma: out.log_sigma.data as Float32Array };
   }
 
   async decode(z: Float32Array, c: Condition): Promise<Float32Array> {
     const out = await this.generate.run({ z: new this.ort.Tensor('float32', z, [c.batch, POSE_DIM]), ...this.feeds(c) });
+    this.onRun?.();
     return out.pose.data as Float32Array;
   }
 
   async encode(pose: Float32Array, c: Condition): Promise<{ z: Float32Array; logdet: Float32Array }> {
     const out = await this.normalize.run({ pose: new this.ort.Tensor('float32', pose, [c.batch, POSE_DIM]), ...this.feeds(c) });
+    this.onRun?.();
     return { z: out.z.data as Float32Array, logdet: out.logdet.data as Float32Array };
   }
 

@@ -12,7 +12,9 @@ export type ToWorker =
 
 export type FromWorker =
   | { type: 'ok'; id: number; batch?: SolveBatch; logLikelihood?: Float64Array; numThreads?: number }
-  | { type: 'error'; id: number; error: SerializedError };
+  | { type: 'error'; id: number; error: SerializedError }
+  // Sent between model runs of a long call: the worker is alive and working on `id`.
+  | { type: 'busy'; id: number };
 
 /** What the avatar needs from whoever runs the models: an in-process Engine or a worker proxy. */
 export interface Runner {

@@ -1,6 +1,6 @@
 // Page side of the worker: a Runner whose calls become messages. Replies are matched by id.
 import type { LikelihoodRequest, SolveBatch, SolveRequest } from './engine.js';
-import { deserializeError, FlagDisposedError, FlagError } from './errors.js';
+import { deserializeError, FlagDisposedError, FlagError, FlagWorkerError } from './errors.js';
 import type { SkeletonData } from './kinematics.js';
 import type { ModelBytes, ModelUrls, RuntimeOptions } from './models.js';
 import type { FromWorker, Runner, ToWorker } from './protocol.js';
@@ -13,6 +13,9 @@ export interface WorkerLike {
   terminate(): void;
 }
 
+/** How long a waiting call may go without a word from the worker (replies and 'busy' heartbeats), ms. */
+export const DEFAULT_WORKER_TIMEOUT_MS = 15_000;
+
 type Pending = { resolve: (m: FromWorker & { type: 'ok' }) => void; reject: (e: unknown) => void };
 
 export class WorkerRunner implements Runner {
@@ -21,19 +24,38 @@ export class WorkerRunner implements Runner {
   private dead: Error | null = null;
   /** WASM threads the worker's onnxruntime-web runs with. */
   numThreads = 1;
+  // Watchdog over calls after init (create()'s deadline covers init): a worker that says nothing for
+  // replyTimeoutMs while a call waits is taken for dead. A killed worker fires no event at all.
+  private watching = false;
+  private watchdog: ReturnType<typeof setTimeout> | undefined;
 
-  private constructor(private readonly worker: WorkerLike) {
+  private constructor(
+    private readonly worker: WorkerLike,
+    private readonly replyTimeoutMs: number,
+  ) {
     worker.addEventListener('message', (ev: MessageEvent<FromWorker>) => {
+      this.rearm();
+      if (ev.data.type === 'busy') return;
       const p = this.pending.get(ev.data.id);
       if (!p) return;
       this.pending.delete(ev.data.id);
+      if (this.pending.size === 0) clearTimeout(this.watchdog);
       if (ev.data.type === 'ok') p.resolve(ev.data);
       else p.reject(deserializeError(ev.data.error));
     });
     worker.addEventListener('error', (ev: ErrorEvent) => {
       // An uncaught error or a failed module load: nothing in flight will ever be answered.
-      this.fail(new FlagError(`inference worker failed: ${ev.message || 'script error'}`));
+      this.fail(new FlagWorkerError('crashed', ev.message || 'script error'));
     });
+  }
+
+  private rearm(): void {
+    clearTimeout(this.watchdog);
+    if (!this.watching || this.pending.size === 0 || !Number.isFinite(this.replyTimeoutMs)) return;
+    this.watchdog = setTimeout(() => {
+      const ms = this.replyTimeoutMs;
+      this.fail(new FlagWorkerError('unresponsive', `no word from it for ${ms} ms with a call waiting (was it killed?); dispose this avatar and create a new one`));
+    }, this.replyTimeoutMs);
   }
 
   static async start(
@@ -43,8 +65,9 @@ export class WorkerRunner implements Runner {
     runtime: RuntimeOptions,
     skeleton: SkeletonData,
     signal?: AbortSignal,
+    replyTimeoutMs = DEFAULT_WORKER_TIMEOUT_MS,
   ): Promise<WorkerRunner> {
-    const runner = new WorkerRunner(worker);
+    const runner = new WorkerRunner(worker, replyTimeoutMs);
     // Aborting (create()'s timeout) ends the worker and rejects the init with the abort reason.
     const onAbort = (): void => runner.fail(signal?.reason instanceof Error ? signal.reason : new FlagError('worker start aborted'));
     try {
@@ -53,6 +76,7 @@ export class WorkerRunner implements Runner {
       // Model bytes are transferred, not copied: the page has no further use for them.
       const reply = await runner.call({ type: 'init', id: 0, models, urls, runtime, skeleton }, [models.lra.buffer, models.generate.buffer, models.normalize.buffer] as ArrayBuffer[]);
       runner.numThreads = reply.numThreads ?? 1;
+      runner.watching = true;
     } catch (e) {
       worker.terminate();
       throw e;
@@ -67,11 +91,13 @@ export class WorkerRunner implements Runner {
     const id = this.nextId++;
     return new Promise((resolve, reject) => {
       this.pending.set(id, { resolve, reject });
+      if (this.pending.size === 1) this.rearm();
       this.worker.postMessage({ ...msg, id }, transfer);
     });
   }
 
   private fail(err: Error): void {
+    clearTimeout(this.watchdog);
     this.dead = err;
     for (const p of this.pending.values()) p.reject(err);
     this.pending.clear();

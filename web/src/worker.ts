@@ -14,12 +14,24 @@ interface WorkerScope {
 
 const scope = globalThis as unknown as WorkerScope;
 let engine: Engine | null = null;
+// The call being answered and when the page last heard of it, for the 'busy' heartbeats.
+let current = 0;
+let lastWord = 0;
+const BUSY_EVERY_MS = 250;
 
 async function handle(msg: ToWorker): Promise<void> {
+  current = msg.id;
+  lastWord = performance.now();
   try {
     switch (msg.type) {
       case 'init': {
         const models = await FlagModels.create(msg.models, msg.urls, msg.runtime);
+        models.onRun = () => {
+          const now = performance.now();
+          if (now - lastWord < BUSY_EVERY_MS) return;
+          lastWord = now;
+          scope.postMessage({ type: 'busy', id: current });
+        };
         engine = new Engine(models, msg.skeleton);
         scope.postMessage({ type: 'ok', id: msg.id, numThreads: models.numThreads });
         return;
