@@ -19,7 +19,7 @@ import { NUM_BETAS, NUM_JOINTS, POSE_DIM, type SkeletonData } from './kinematics
 import { fetchVerified, loadManifest, type Manifest } from './manifest.js';
 import { axisAngleToMatrix, matrixToAxisAngle } from './math/rotations.js';
 import { mul3 } from './math/mat3.js';
-import { FlagModels, type ModelBytes, type ModelUrls, type RuntimeOptions } from './models.js';
+import { FlagModels, type ModelBytes, type ModelUrls, prepareRuntime, type RuntimeOptions } from './models.js';
 import type { Runner } from './protocol.js';
 import { LatestWinsQueue, type Superseded } from './queue.js';
 import { randomSeed } from './rng.js';
@@ -228,6 +228,29 @@ export class FlagAvatar {
     workerTimeoutMs: number,
   ): Promise<FlagAvatar> {
     const { signal } = deadline;
+    const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
+    // The runtime's WASM loads while the models download: the two are the bulk of create().
+    const early = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
+    try {
+      return await FlagAvatar.loadWith(early, runtime, options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
+    } catch (e) {
+      early.worker?.abandon();
+      throw e;
+    }
+  }
+
+  private static async loadWith(
+    early: EarlyRuntime,
+    runtime: RuntimeOptions,
+    options: CreateOptions,
+    offsets: ResolvedOffsets,
+    postOptions: PostCreateOptions,
+    defaultBetas: Float64Array,
+    bodyKind: 'web' | 'full',
+    warmup: number,
+    deadline: Deadline,
+  ): Promise<FlagAvatar> {
+    const { signal } = deadline;
     const base = resolveAsset(options.modelBaseUrl ?? defaultModelBaseUrl(), MODEL_FOLDERS[options.model ?? 'default']);
     const manifestUrl = resolveAsset(base, 'manifest.json');
     const manifest = await deadline.run('manifest', loadManifest(manifestUrl, signal));
@@ -255,10 +278,9 @@ export class FlagAvatar {
       throw new FlagLoadError(bodyUrl, `body version ${body.version} does not match manifest.json (${manifest.bodyVersion})`);
     }
     const models: ModelBytes = { lra, generate, normalize };
-    const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
     const started = await deadline.run(
       'runtime',
-      startRunner(options.worker === true, models, urls, runtime, body.skeleton, signal, workerTimeoutMs),
+      finishRuntime(early, models, urls, runtime, body.skeleton, signal),
       (late) => late.runner.release(),
     );
     const post = new PostProcess(body.skeleton, postOptions);
@@ -392,20 +414,35 @@ export class FlagAvatar {
   }
 }
 
-async function startRunner(
-  wantWorker: boolean,
+/** The runtime as create() starts it, before the models are there: a worker, or the page's own. */
+interface EarlyRuntime {
+  readonly worker: WorkerRunner | null;
+}
+
+function beginRuntime(wantWorker: boolean, runtime: RuntimeOptions, workerTimeoutMs: number): EarlyRuntime {
+  if (wantWorker && typeof Worker !== 'undefined') {
+    // Vite (dev and build) bundles the worker from this pattern; the module needs `type: 'module'`.
+    const worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'flag-avatar' });
+    const runner = WorkerRunner.open(worker as unknown as WorkerLike, workerTimeoutMs);
+    runner.preload(runtime);
+    return { worker: runner };
+  }
+  // A failed start resurfaces from FlagModels.create(), which waits for the same one.
+  prepareRuntime(runtime).catch(() => undefined);
+  return { worker: null };
+}
+
+async function finishRuntime(
+  early: EarlyRuntime,
   models: ModelBytes,
   urls: ModelUrls,
   runtime: RuntimeOptions,
   skeleton: SkeletonData,
   signal: AbortSignal,
-  workerTimeoutMs: number,
 ): Promise<{ runner: Runner; worker: boolean; numThreads: number }> {
-  if (wantWorker && typeof Worker !== 'undefined') {
-    // Vite (dev and build) bundles the worker from this pattern; the module needs `type: 'module'`.
-    const worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'flag-avatar' });
-    const runner = await WorkerRunner.start(worker as unknown as WorkerLike, models, urls, runtime, skeleton, signal, workerTimeoutMs);
-    return { runner, worker: true, numThreads: runner.numThreads };
+  if (early.worker) {
+    await early.worker.init(models, urls, runtime, skeleton, signal);
+    return { runner: early.worker, worker: true, numThreads: early.worker.numThreads };
   }
   const loaded = await FlagModels.create(models, urls, runtime);
   return { runner: new Engine(loaded, skeleton), worker: false, numThreads: loaded.numThreads };

@@ -63,6 +63,50 @@ async function loadRuntime(executionProviders: readonly string[]): Promise<OrtMo
 
 // env.wasm.numThreads is global to each runtime build and read when its wasm first loads.
 const configuredThreads = new WeakMap<OrtModule['env'], number>();
+// The one-time start of each runtime build's WASM, shared by prepareRuntime() and FlagModels.create().
+const started = new WeakMap<OrtModule['env'], Promise<void>>();
+
+// The smallest model there is (one Identity op, opset 17): opening it makes onnxruntime-web fetch,
+// compile and start its WASM (and threads) without any of our models.
+const TINY_MODEL = 'CAgSADo3ChAKAXgSAXkiCElkZW50aXR5EgF3Wg8KAXgSCgoICAESBAoCCAFiDwoBeRIKCggIARIECgIIAUIECgAQEQ==';
+
+function decodeBase64(b64: string): Uint8Array {
+  const bin = atob(b64);
+  const out = new Uint8Array(bin.length);
+  for (let i = 0; i < bin.length; i++) out[i] = bin.charCodeAt(i);
+  return out;
+}
+
+async function startedRuntime(options: RuntimeOptions): Promise<OrtModule> {
+  const ort = await loadRuntime(options.executionProviders ?? ['wasm']);
+  if (!configuredThreads.has(ort.env)) {
+    const threads = options.numThreads ?? defaultThreads();
+    ort.env.wasm.numThreads = threads;
+    configuredThreads.set(ort.env, threads);
+  }
+  let start = started.get(ort.env);
+  if (!start) {
+    start = (async () => {
+      try {
+        const session = await ort.InferenceSession.create(decodeBase64(TINY_MODEL), { executionProviders: ['wasm'] });
+        await session.release();
+      } catch (e) {
+        throw new FlagError(`onnxruntime-web could not start its WASM: ${(e as Error).message ?? String(e)}`, { cause: e });
+      }
+    })();
+    started.set(ort.env, start);
+  }
+  await start;
+  return ort;
+}
+
+/**
+ * Starts onnxruntime-web ahead of the models: imports it, fetches and compiles its WASM and starts its
+ * threads, so that work overlaps the model downloads. `FlagModels.create()` waits for it (or does it).
+ */
+export async function prepareRuntime(options: RuntimeOptions = {}): Promise<void> {
+  await startedRuntime(options);
+}
 
 /** The condition shared by all three models, batch-major float32. */
 export interface Condition {
@@ -85,12 +129,7 @@ export class FlagModels {
 
   static async create(bytes: ModelBytes, urls: ModelUrls, options: RuntimeOptions = {}): Promise<FlagModels> {
     const executionProviders = options.executionProviders ?? ['wasm'];
-    const ort = await loadRuntime(executionProviders);
-    if (!configuredThreads.has(ort.env)) {
-      const threads = options.numThreads ?? defaultThreads();
-      ort.env.wasm.numThreads = threads;
-      configuredThreads.set(ort.env, threads);
-    }
+    const ort = await startedRuntime(options);
     const sessionOptions: Ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
     const open = async (key: keyof ModelBytes): Promise<Ort.InferenceSession> => {
       let session: Ort.InferenceSession;
@@ -111,7 +150,7 @@ export class FlagModels {
       }
       return session;
     };
-    // Sequential: parallel session creation races the one-time wasm initialisation.
+    // Sequential: parallel session creation has raced the runtime's start in onnxruntime-web.
     const opened: Ort.InferenceSession[] = [];
     try {
       for (const key of ['lra', 'generate', 'normalize'] as const) opened.push(await open(key));

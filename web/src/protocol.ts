@@ -5,6 +5,8 @@ import type { SkeletonData } from './kinematics.js';
 import type { ModelBytes, ModelUrls, RuntimeOptions } from './models.js';
 
 export type ToWorker =
+  // Start onnxruntime-web while the page still downloads the models; `init` follows.
+  | { type: 'preload'; id: number; runtime: RuntimeOptions }
   | { type: 'init'; id: number; models: ModelBytes; urls: ModelUrls; runtime: RuntimeOptions; skeleton: SkeletonData }
   | { type: 'solve'; id: number; request: SolveRequest }
   | { type: 'logLikelihood'; id: number; request: LikelihoodRequest }

@@ -58,6 +58,11 @@ export class WorkerRunner implements Runner {
     }, this.replyTimeoutMs);
   }
 
+  /** Wraps a worker; `preload()` may start its runtime at once, `init()` then opens the models. */
+  static open(worker: WorkerLike, replyTimeoutMs = DEFAULT_WORKER_TIMEOUT_MS): WorkerRunner {
+    return new WorkerRunner(worker, replyTimeoutMs);
+  }
+
   static async start(
     worker: WorkerLike,
     models: ModelBytes,
@@ -67,23 +72,41 @@ export class WorkerRunner implements Runner {
     signal?: AbortSignal,
     replyTimeoutMs = DEFAULT_WORKER_TIMEOUT_MS,
   ): Promise<WorkerRunner> {
-    const runner = new WorkerRunner(worker, replyTimeoutMs);
+    const runner = WorkerRunner.open(worker, replyTimeoutMs);
+    await runner.init(models, urls, runtime, skeleton, signal);
+    return runner;
+  }
+
+  /**
+   * Starts onnxruntime-web in the worker. Its outcome needs no handling here: the worker's init waits
+   * for the same start and answers with its error, if any.
+   */
+  preload(runtime: RuntimeOptions): void {
+    this.call({ type: 'preload', id: 0, runtime }).catch(() => undefined);
+  }
+
+  /** Opens the models in the worker; on failure (or `signal`'s abort) the worker is terminated. */
+  async init(models: ModelBytes, urls: ModelUrls, runtime: RuntimeOptions, skeleton: SkeletonData, signal?: AbortSignal): Promise<void> {
     // Aborting (create()'s timeout) ends the worker and rejects the init with the abort reason.
-    const onAbort = (): void => runner.fail(signal?.reason instanceof Error ? signal.reason : new FlagError('worker start aborted'));
+    const onAbort = (): void => this.fail(signal?.reason instanceof Error ? signal.reason : new FlagError('worker start aborted'));
     try {
       if (signal?.aborted) onAbort();
       signal?.addEventListener('abort', onAbort);
       // Model bytes are transferred, not copied: the page has no further use for them.
-      const reply = await runner.call({ type: 'init', id: 0, models, urls, runtime, skeleton }, [models.lra.buffer, models.generate.buffer, models.normalize.buffer] as ArrayBuffer[]);
-      runner.numThreads = reply.numThreads ?? 1;
-      runner.watching = true;
+      const reply = await this.call({ type: 'init', id: 0, models, urls, runtime, skeleton }, [models.lra.buffer, models.generate.buffer, models.normalize.buffer] as ArrayBuffer[]);
+      this.numThreads = reply.numThreads ?? 1;
+      this.watching = true;
     } catch (e) {
-      worker.terminate();
+      this.worker.terminate();
       throw e;
     } finally {
       signal?.removeEventListener('abort', onAbort);
     }
-    return runner;
+  }
+
+  /** Ends the worker without a word to it (create() failed before the models were opened). */
+  abandon(): void {
+    if (!this.dead) this.fail(new FlagDisposedError());
   }
 
   private call(msg: ToWorker, transfer: Transferable[] = []): Promise<FromWorker & { type: 'ok' }> {

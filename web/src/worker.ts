@@ -2,7 +2,7 @@
 // The page validates input and schedules (latest wins); this side just answers requests in order.
 import { batchBuffers, Engine } from './engine.js';
 import { serializeError } from './errors.js';
-import { FlagModels } from './models.js';
+import { FlagModels, prepareRuntime } from './models.js';
 import type { FromWorker, ToWorker } from './protocol.js';
 
 interface WorkerScope {
@@ -24,6 +24,11 @@ async function handle(msg: ToWorker): Promise<void> {
   lastWord = performance.now();
   try {
     switch (msg.type) {
+      case 'preload': {
+        await prepareRuntime(msg.runtime);
+        scope.postMessage({ type: 'ok', id: msg.id });
+        return;
+      }
       case 'init': {
         const models = await FlagModels.create(msg.models, msg.urls, msg.runtime);
         models.onRun = () => {
