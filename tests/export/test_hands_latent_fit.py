@@ -1,5 +1,5 @@
 import torch
-from flag_avatar.hands.fixtures import CONFIG, SyntheticDecoder, latent_fit_vectors
+from flag_avatar.hands.fixtures import CONFIG, SyntheticDecoder, latent_fit_vectors, post_process_vectors
 from flag_avatar.hands.latent_fit import (
     LatentFitConfig,
     fit_latent,
@@ -22,6 +22,35 @@ def test_golden_vectors_are_current(fixture_json):
     assert stored["steps"] == fresh["steps"]
     for key in ("z0", "z", "pose", "energy_start", "energy_end", "residual_at_z0", "observation"):
         torch.testing.assert_close(torch.tensor(stored[key]), torch.tensor(fresh[key]), atol=1e-9, rtol=1e-9)
+
+
+def test_post_process_golden_vectors_are_current(fixture_json):
+    stored, fresh = fixture_json("hands-post.json"), post_process_vectors()
+    assert stored["ik"]["clamped"] == fresh["ik"]["clamped"]
+    for part, key in (("ik", "out_pose"), ("ik", "goal_position"), ("one_euro", "out"), ("one_euro", "x")):
+        torch.testing.assert_close(torch.tensor(stored[part][key]), torch.tensor(fresh[part][key]), atol=1e-9, rtol=1e-9)
+    # The set covers both solved and out-of-reach arms.
+    flags = [c for row in fresh["ik"]["clamped"] for c in row]
+    assert any(flags) and not all(flags)
+
+
+def test_a_carried_jacobian_lowers_the_energy_with_one_row_per_round():
+    g = latent_fit_vectors()
+    rest, obs, vis, z0 = _inputs(g)
+    dec = SyntheticDecoder()
+    rows: list[int] = []
+
+    def counting(z):
+        rows.append(z.shape[1])
+        return dec(z)
+
+    first = fit_latent(dec, rest, obs, vis, z0, CONFIG)
+    nxt = torch.tensor(g["next_frame"]["observation"], dtype=torch.float64).reshape(obs.shape)
+    res = fit_latent(counting, rest, nxt, vis, first.z, CONFIG, first.damping, first.jacobian, first.jacobian_age)
+    tracked = (vis > 0.5).any(-1)
+    assert rows[0] == 1  # every tracked frame starts from its carried Jacobian
+    assert bool((res.energy_end[tracked] <= res.energy_start[tracked]).all())
+    assert res.jacobian_age.tolist() == g["next_frame"]["jacobian_age"]
 
 
 def test_fit_lowers_the_energy_and_brings_the_hands_in(fixture_json):

@@ -1,4 +1,5 @@
-"""Golden vectors of the latent fit shared with the TypeScript suite (tests/fixtures/latent-fit.json).
+"""Golden vectors shared with the TypeScript suite: the latent fit (tests/fixtures/latent-fit.json), the
+arm IK and the One Euro filter (tests/fixtures/hands-post.json).
 
     python -m flag_avatar.hands.fixtures
 
@@ -15,7 +16,9 @@ from torch import Tensor
 
 from flag_avatar import rotations as R
 from flag_avatar.fixtures import write_json
+from flag_avatar.hands.ik import reach_wrists
 from flag_avatar.hands.latent_fit import LatentFitConfig, fit_latent, observation_residual
+from flag_avatar.hands.one_euro import OneEuroParams, one_euro_step
 from flag_avatar.model.kinematics import PARENTS, SimpleSkeleton, forward_kinematics
 
 HIDDEN = 16
@@ -108,9 +111,60 @@ def latent_fit_vectors(seed: int = 0) -> dict:
     }
 
 
+def post_process_vectors(seed: int = 0) -> dict:
+    """Arm IK on random poses of the stick figure (reachable, out of reach, one arm only, turned wrists)
+    and the One Euro filter over a noisy step with uneven frame times."""
+    g = torch.Generator().manual_seed(seed + 7)
+    n = 4
+    rest = SimpleSkeleton(torch.float64).rest.expand(n, 22, 3).clone()
+    pose = 0.3 * torch.randn(n, 66, generator=g, dtype=torch.float64)
+    joints, rots = forward_kinematics(rest, pose.reshape(n, 22, 3))
+    wrists = joints[:, [20, 21]]
+    goal_pos = wrists + 0.08 * torch.randn(n, 2, 3, generator=g, dtype=torch.float64)
+    goal_pos[1, 0] = joints[1, 16] + torch.tensor([2.0, 0.5, 0.3], dtype=torch.float64)  # beyond the arm
+    turn = R.axis_angle_to_matrix(0.8 * torch.randn(n, 2, 3, generator=g, dtype=torch.float64))
+    goal_rot = turn @ rots[:, [20, 21]]
+    mask = torch.tensor([[1, 1], [1, 1], [1, 0], [0, 1]], dtype=torch.float64)
+    out, clamped = reach_wrists(rest, pose, goal_pos, goal_rot, mask)
+
+    params = OneEuroParams()
+    steps = 24
+    dts = (1 / 72) * (1 + 0.5 * torch.rand(steps, generator=g, dtype=torch.float64))
+    x = torch.zeros(steps, 3, 4, dtype=torch.float64)
+    x[steps // 3 :, :, 0] = 1.0  # a step on the first channel of every group
+    x = x + 0.01 * torch.randn(steps, 3, 4, generator=g, dtype=torch.float64)
+    value, speed = x[0].clone(), torch.zeros(3, 4, dtype=torch.float64)
+    filtered = [value.clone()]
+    for t in range(1, steps):
+        value, speed = one_euro_step(value, speed, x[t], float(dts[t]), params)
+        filtered.append(value.clone())
+    return {
+        "about": "arm IK (web/src/ik, flag_avatar.hands.ik) and One Euro filter (web/src/smoothing, "
+        "flag_avatar.hands.one_euro); regenerate with python -m flag_avatar.hands.fixtures",
+        "ik": {
+            "parents": list(PARENTS),
+            "rest": rest[0].reshape(-1).tolist(),
+            "pose": pose.tolist(),
+            "goal_position": goal_pos.reshape(n, -1).tolist(),
+            "goal_quaternion": R.matrix_to_quaternion(goal_rot).reshape(n, -1).tolist(),
+            "mask": mask.tolist(),
+            "out_pose": out.tolist(),
+            "clamped": clamped.tolist(),
+        },
+        "one_euro": {
+            "params": {"min_cutoff": params.min_cutoff, "beta": params.beta, "d_cutoff": params.d_cutoff},
+            "group_size": 4,
+            "dt": dts.tolist(),
+            "x": x.reshape(steps, -1).tolist(),
+            "out": torch.stack(filtered).reshape(steps, -1).tolist(),
+        },
+    }
+
+
 def main() -> None:
-    path = write_json("latent-fit.json", latent_fit_vectors())
-    print(f"wrote {path.name}")
+    for name, vectors in (("latent-fit.json", latent_fit_vectors()), ("hands-post.json", post_process_vectors())):
+        path = write_json(name, vectors)
+        print(f"wrote {path.name}")
 
 
 if __name__ == "__main__":
