@@ -28,7 +28,8 @@ def test_post_process_golden_vectors_are_current(fixture_json):
     stored, fresh = fixture_json("hands-post.json"), post_process_vectors()
     assert stored["ik"]["clamped"] == fresh["ik"]["clamped"]
     for part, key in (("ik", "out_pose"), ("ik", "goal_position"), ("one_euro", "out"), ("one_euro", "x")):
-        torch.testing.assert_close(torch.tensor(stored[part][key]), torch.tensor(fresh[part][key]), atol=1e-9, rtol=1e-9)
+        want, got = torch.tensor(stored[part][key]), torch.tensor(fresh[part][key])
+        torch.testing.assert_close(got, want, atol=1e-9, rtol=1e-9)
     # The set covers both solved and out-of-reach arms.
     flags = [c for row in fresh["ik"]["clamped"] for c in row]
     assert any(flags) and not all(flags)
@@ -46,7 +47,8 @@ def test_a_carried_jacobian_lowers_the_energy_with_one_row_per_round():
 
     first = fit_latent(dec, rest, obs, vis, z0, CONFIG)
     nxt = torch.tensor(g["next_frame"]["observation"], dtype=torch.float64).reshape(obs.shape)
-    res = fit_latent(counting, rest, nxt, vis, first.z, CONFIG, first.damping, first.jacobian, first.jacobian_age)
+    res = fit_latent(counting, rest, nxt, vis, first.z, CONFIG,
+                     first.damping, first.jacobian, first.jacobian_age)
     tracked = (vis > 0.5).any(-1)
     assert rows[0] == 1  # every tracked frame starts from its carried Jacobian
     assert bool((res.energy_end[tracked] <= res.energy_start[tracked]).all())

@@ -162,7 +162,8 @@ def post_process_vectors(seed: int = 0) -> dict:
 
 
 def main() -> None:
-    for name, vectors in (("latent-fit.json", latent_fit_vectors()), ("hands-post.json", post_process_vectors())):
+    written = {"latent-fit.json": latent_fit_vectors(), "hands-post.json": post_process_vectors()}
+    for name, vectors in written.items():
         path = write_json(name, vectors)
         print(f"wrote {path.name}")
 
