@@ -89,8 +89,14 @@ def synthetic_source(target: TargetSkeleton, frames: int = 120, fps: float = 60.
         chans = [f"{a}rotation" for a in order]
         if j == 0:
             chans = ["Xposition", "Yposition", "Zposition", *chans]
-        lines.extend([f"{ind}{kind} S_{JOINT_NAMES[j]}", f"{ind}{{", f"{ind}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}",
-                      f"{ind}  CHANNELS {len(chans)} {' '.join(chans)}"])
+        lines.extend(
+            [
+                f"{ind}{kind} S_{JOINT_NAMES[j]}",
+                f"{ind}{{",
+                f"{ind}  OFFSET {off[0]:.6f} {off[1]:.6f} {off[2]:.6f}",
+                f"{ind}  CHANNELS {len(chans)} {' '.join(chans)}",
+            ]
+        )
         kids = [c for c in range(22) if PARENTS[c] == j]
         for c in kids:
             depth[c] = depth[j] + 1

@@ -71,7 +71,9 @@ def test_convert_matches_smpl(model_file: tuple[dict, Path], tmp_path: Path) -> 
     owner = np.repeat(np.arange(m["kintree_table"].shape[1]), 6)
     beyond = owner >= 22
     if beyond.any():
-        assert bool(torch.isin(body.skin_indices[torch.from_numpy(beyond)][:, 0], torch.tensor([20, 21])).all())
+        assert bool(
+            torch.isin(body.skin_indices[torch.from_numpy(beyond)][:, 0], torch.tensor([20, 21])).all()
+        )
     g = np.random.default_rng(1)
     for scale in (0.0, 0.5):
         betas = g.normal(size=10)

@@ -93,7 +93,9 @@ def test_radians_declared_by_the_amc_or_the_asf():
         rad_lines.append(line)
     rad_amc = "\n".join(rad_lines)
     by_amc = positions(parse_amc(rad_amc.replace(":DEGREES", ":RADIANS"), asf))
-    rad_asf = ASF_TEXT.replace("angle deg", "angle rad").replace("orientation 0 90 0", f"orientation 0 {np.pi / 2!r} 0")
+    rad_asf = ASF_TEXT.replace("angle deg", "angle rad").replace(
+        "orientation 0 90 0", f"orientation 0 {np.pi / 2!r} 0"
+    )
     rad_asf = rad_asf.replace("axis 0 0 90 XYZ", f"axis 0 0 {np.pi / 2!r} XYZ")
     rad_asf = rad_asf.replace("axis 90 0 0 ZYX", f"axis {np.pi / 2!r} 0 0 ZYX")
     by_asf = positions(parse_amc(rad_amc.replace(":DEGREES\n", ""), parse_asf(rad_asf)))
@@ -133,26 +135,26 @@ def _random_pair(rng: np.random.Generator) -> tuple[str, str, str, int]:
         amc.append("root " + " ".join(map(_num, root_vals[f])))
         amc += [f"{n} " + " ".join(map(_num, spec[n]["values"][f])) for n, _ in bones]
 
-    def C(angles, order):
+    def axis_frame(angles, order):
         return euler_matrix(np.radians(angles), order)
 
-    def M(names, values):  # applied in listed order
+    def dof_rotation(names, values):  # applied in listed order
         R = np.eye(3)
         for n, v in zip(names, values, strict=True):
             R = Rotation.from_euler(n[-1].lower(), v, degrees=True).as_matrix() @ R
         return R
 
     unit = 0.0254 / 0.45
-    Cr = C(root_orient, root_axis)
+    Cr = axis_frame(root_orient, root_axis)
     rows = []
     for f in range(frames):
         rot_names = [t for t in root_order if t.startswith("R")]
         rvals = [root_vals[f, root_order.index(t)] for t in rot_names]
-        local = {"root": Cr @ M(rot_names, rvals) @ Cr.T}
+        local = {"root": Cr @ dof_rotation(rot_names, rvals) @ Cr.T}
         for name, _ in bones:
             s = spec[name]
-            Cb = C(s["axis"], s["order"])
-            local[name] = Cb @ M(s["dof"], s["values"][f]) @ Cb.T
+            Cb = axis_frame(s["axis"], s["order"])
+            local[name] = Cb @ dof_rotation(s["dof"], s["values"][f]) @ Cb.T
         row = list((np.array([1, 2, 3]) + root_vals[f, :3]) * unit)
         for name in ["root"] + [n for n, _ in bones]:
             row += list(Rotation.from_matrix(local[name]).as_euler("ZYX", degrees=True))
@@ -207,16 +209,31 @@ def amc_line(text: str) -> int:
     ("text", "line", "words"),
     [
         ("\n".join(AMC_LINES[:-2]), len(AMC_LINES) - 1, "truncated frame 5 lacks bone(s) arm, leg"),
-        (AMC_TEXT.replace("chest 90 0", "chest 90"), amc_line("chest 90 0"), "'chest' has 1 values, expected 2"),
+        (
+            AMC_TEXT.replace("chest 90 0", "chest 90"),
+            amc_line("chest 90 0"),
+            "'chest' has 1 values, expected 2",
+        ),
         (AMC_TEXT.replace("chest 90 0", "chest 90 0 0"), amc_line("chest 90 0"), "has 3 values, expected 2"),
         (AMC_TEXT.replace("chest 90 0", "chset 90 0"), amc_line("chest 90 0"), "unknown bone 'chset'"),
         (AMC_TEXT.replace("chest 90 0", "hipbone 90 0"), amc_line("chest 90 0"), "'hipbone' has no dof"),
-        (AMC_TEXT.replace("chest 90 0", "chest 9O 0"), amc_line("chest 90 0"), "non-numeric value in bone 'chest'"),
+        (
+            AMC_TEXT.replace("chest 90 0", "chest 9O 0"),
+            amc_line("chest 90 0"),
+            "non-numeric value in bone 'chest'",
+        ),
         (AMC_TEXT.replace("chest 90 0", "chest nan 0"), amc_line("chest 90 0"), "non-finite value"),
-        (AMC_TEXT.replace("leg 90 0 90\narm 0", "leg 90 0 90\nleg 0 0 0"), amc_line("leg 90 0 90") + 1,
-         "'leg' twice in frame 4"),
+        (
+            AMC_TEXT.replace("leg 90 0 90\narm 0", "leg 90 0 90\nleg 0 0 0"),
+            amc_line("leg 90 0 90") + 1,
+            "'leg' twice in frame 4",
+        ),
         (AMC_TEXT.replace("\n3\n", "\n4\n", 1), amc_line("3"), "frame 4 follows frame 2"),
-        (AMC_TEXT.replace("arm 0\nleg 0 0 0\n2\n", "arm 0\n2\n", 1), amc_line("1"), "frame 1 lacks bone(s) leg"),
+        (
+            AMC_TEXT.replace("arm 0\nleg 0 0 0\n2\n", "arm 0\n2\n", 1),
+            amc_line("1"),
+            "frame 1 lacks bone(s) leg",
+        ),
         (AMC_TEXT.replace(":DEGREES", ":DEGREES\nroot 0 0 0 0 0 0"), 4, "expected a frame number"),
         (AMC_TEXT.replace(":DEGREES", ":DEGREEZ"), 3, "unknown keyword"),
         (":FULLY-SPECIFIED\n:DEGREES\n", 2, "no frames"),

@@ -39,7 +39,10 @@ def test_build_writes_splits_and_skips_bad_files(tmp_path, monkeypatch):
     assert test["clip_names"].tolist() == ["reactidle-acted/013_acted"]
     assert np.all(test["source"] == 2) and test["pose"].shape == (74, 22, 3)
     assert load_split("val", out)["pose"].shape == (0, 22, 3)
-    assert json.loads((out / "report.json").read_text())["clips"]["reactidle-acted/001_acted"]["split"] == "train"
+    assert (
+        json.loads((out / "report.json").read_text())["clips"]["reactidle-acted/001_acted"]["split"]
+        == "train"
+    )
     with pytest.raises(FileNotFoundError, match="neither"):
         B.resolve_source(tmp_path, "cmu")
 

@@ -100,7 +100,9 @@ def test_splits_hold_out_whole_groups_and_are_disjoint():
             assert groups == {f"{source}:{g}" for g in table[split]}, (source, split)
     # The test groups of the first three sources are those results were reported on before the
     # new sources came: they must stay in test.
-    assert {"bandai:feminine", "cmu:002", "reactidle:013", "reactidle:014"} <= {group_of(c) for c in by_split["test"]}
+    assert {"bandai:feminine", "cmu:002", "reactidle:013", "reactidle:014"} <= {
+        group_of(c) for c in by_split["test"]
+    }
     assert all(assign(c) == s for c, s in splits.items())
     assert len(splits) == 61 + 2902 + 12 + 232 + 43
     assert {source_of(c) for c in splits} == set(held)
@@ -128,8 +130,17 @@ def test_split_lists_round_trip_and_reject_duplicates(tmp_path):
 
 def _frames(n: int) -> Frames:
     z = np.zeros
-    return Frames(pose=z((n, 22, 3)), trans=z((n, 3)), betas=z((n, 10)), obs=z((n, 3, 9)), joints=z((n, 22, 3)),
-                  joint_rot6d=z((n, 22, 6)), frame=np.arange(n), yaw=z(n), origin=z((n, 3)))
+    return Frames(
+        pose=z((n, 22, 3)),
+        trans=z((n, 3)),
+        betas=z((n, 10)),
+        obs=z((n, 3, 9)),
+        joints=z((n, 22, 3)),
+        joint_rot6d=z((n, 22, 6)),
+        frame=np.arange(n),
+        yaw=z(n),
+        origin=z((n, 3)),
+    )
 
 
 def test_dataset_schema_round_trip_and_errors(tmp_path):

@@ -244,4 +244,7 @@ def test_report_only_rewrites_the_markdown_from_the_json(workspace, tmp_path):
     argv = _args(workspace, tmp_path, **{"--companion": companion, "--companion-title": "Second model"})
     assert cli.main([*argv, "--report-only"]) == 0
     assert "## Second model" in (tmp_path / "results.md").read_text()
-    assert cli.main(_args(workspace, tmp_path, **{"--out-json": tmp_path / "absent.json"}) + ["--report-only"]) == 2
+    assert (
+        cli.main(_args(workspace, tmp_path, **{"--out-json": tmp_path / "absent.json"}) + ["--report-only"])
+        == 2
+    )

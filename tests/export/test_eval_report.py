@@ -50,7 +50,10 @@ def test_words_follow_the_numbers():
     r = _results(1.0, 4.0, 2.0, 5.0, 4.5)
     r["methods"]["flag_intermediate_supervision"] = r["methods"].pop("flag_no_intermediate_supervision")
     text = "\n".join(report.discussion(r))
-    assert "With it FLAG scores 4.50 cm full" in text and "0.50 cm worse than the shipped model (without it)" in text
+    assert (
+        "With it FLAG scores 4.50 cm full" in text
+        and "0.50 cm worse than the shipped model (without it)" in text
+    )
     assert "does not show up here" in text
 
 

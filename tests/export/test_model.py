@@ -77,7 +77,9 @@ def test_logdet_matches_numerical_jacobian(model: FlagModel, batch: dict[str, to
         _, ld = m.flow(x, c)
         assert torch.isclose(torch.linalg.slogdet(jac).logabsdet, ld[0], atol=1e-8)
         z = m.flow(x, c)[0]
-        jac_inv = torch.autograd.functional.jacobian(lambda v, c=c: m.flow.inverse(v, c)[0], z).reshape(66, 66)
+        jac_inv = torch.autograd.functional.jacobian(lambda v, c=c: m.flow.inverse(v, c)[0], z).reshape(
+            66, 66
+        )
         assert torch.isclose(torch.linalg.slogdet(jac_inv).logabsdet, m.flow.inverse(z, c)[1][0], atol=1e-8)
 
 
@@ -219,7 +221,9 @@ def test_inference_api(model: FlagModel, batch: dict[str, torch.Tensor]) -> None
     with torch.no_grad():
         mu, log_sigma = model.latent_region(obs, betas, vis)
         assert mu.shape == (16, 66) and log_sigma.shape == (16, 66)
-        assert torch.allclose(model.generate(obs, betas, vis), model.flow.inverse(mu, model.context(obs, betas, vis))[0])
+        assert torch.allclose(
+            model.generate(obs, betas, vis), model.flow.inverse(mu, model.context(obs, betas, vis))[0]
+        )
         zero = model.generate(obs, betas, vis, mode="zero")
         assert not torch.allclose(zero, model.generate(obs, betas, vis))
         ll = model.log_likelihood(pose, obs, betas, vis)

@@ -42,7 +42,12 @@ def test_all_stages_write_their_outputs(straight: Path) -> None:
     stages = {r["stage"] for r in rows}
     assert stages == set(train.STAGES)
     val = {(r["stage"], r["metric"]) for r in rows if r["split"] == "val"}
-    for key in [("flow", "nll"), ("lra", "mpjpe_mu_mm"), ("lra", "mpjpe_zero_mm"), ("vis_lra", "lra_nll_drop")]:
+    for key in [
+        ("flow", "nll"),
+        ("lra", "mpjpe_mu_mm"),
+        ("lra", "mpjpe_zero_mm"),
+        ("vis_lra", "lra_nll_drop"),
+    ]:
         assert key in val, key
     flow_nll = [float(r["value"]) for r in rows if r["stage"] == "flow" and r["split"] == "val"
                 and r["metric"] == "nll"]

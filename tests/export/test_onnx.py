@@ -15,7 +15,10 @@ from flag_avatar.model import get_config
 
 MODELS = Path(__file__).resolve().parents[2] / "public" / "models"
 CONTRACT = {
-    "lra.onnx": ({"observation": [3, 9], "betas": [10], "hand_visible": [2]}, {"mu": [66], "log_sigma": [66]}),
+    "lra.onnx": (
+        {"observation": [3, 9], "betas": [10], "hand_visible": [2]},
+        {"mu": [66], "log_sigma": [66]},
+    ),
     "flow_generate.onnx": (
         {"z": [66], "observation": [3, 9], "betas": [10], "hand_visible": [2]},
         {"pose": [66]},

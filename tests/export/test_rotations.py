@@ -21,7 +21,9 @@ def test_round_trips(fixture_json):
 
 
 def test_matrices_are_rotations(fixture_json):
-    m = torch.tensor(fixture_json("rotations.json")["matrix_row_major"], dtype=torch.float64).reshape(-1, 3, 3)
+    m = torch.tensor(fixture_json("rotations.json")["matrix_row_major"], dtype=torch.float64).reshape(
+        -1, 3, 3
+    )
     eye = torch.eye(3, dtype=torch.float64).expand_as(m)
     torch.testing.assert_close(m @ m.transpose(-1, -2), eye, atol=1e-12, rtol=0)
     torch.testing.assert_close(torch.linalg.det(m), torch.ones(m.shape[0], dtype=torch.float64))
