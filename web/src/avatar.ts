@@ -210,36 +210,20 @@ export class FlagAvatar {
       throw new FlagInputError('options.workerTimeoutMs', `expected a positive number of milliseconds (or Infinity), got ${describe(workerTimeoutMs)}`);
     }
     const deadline = new Deadline(timeoutMs);
+    const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
+    // The runtime's WASM loads while the models download: the two are the bulk of create().
+    const early = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
     try {
-      return await FlagAvatar.load(options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline, workerTimeoutMs);
+      return await FlagAvatar.load(early, runtime, options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
+    } catch (e) {
+      early.worker?.abandon();
+      throw e;
     } finally {
       deadline.clear();
     }
   }
 
   private static async load(
-    options: CreateOptions,
-    offsets: ResolvedOffsets,
-    postOptions: PostCreateOptions,
-    defaultBetas: Float64Array,
-    bodyKind: 'web' | 'full',
-    warmup: number,
-    deadline: Deadline,
-    workerTimeoutMs: number,
-  ): Promise<FlagAvatar> {
-    const { signal } = deadline;
-    const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
-    // The runtime's WASM loads while the models download: the two are the bulk of create().
-    const early = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
-    try {
-      return await FlagAvatar.loadWith(early, runtime, options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
-    } catch (e) {
-      early.worker?.abandon();
-      throw e;
-    }
-  }
-
-  private static async loadWith(
     early: EarlyRuntime,
     runtime: RuntimeOptions,
     options: CreateOptions,
