@@ -111,6 +111,22 @@ def test_baselines_refuse_augmentation_without_a_shape_space(workspace, capsys):
     assert not (workspace / "unused.pt").exists()
 
 
+def test_select_scores_candidates_on_validation(workspace, capsys):
+    from flag_avatar.evaluate import select
+
+    rc = select.main(["--flag", str(workspace / "flag.pt"), str(workspace / "ablation.pt"),
+                      "--regressor", str(workspace / "baselines.pt"), "--data", str(workspace / "data"),
+                      "--body", str(workspace / "body.pt")])
+    assert rc == 0
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert [r.split(" | ")[1] for r in rows] == ["regressor", "z = mu_H", "z = 0", "z = mu_H", "z = 0"]
+    for r in rows:
+        values = [float(v) for v in r.strip(" |").split(" | ")[2:]]
+        assert len(values) == 4 and all(0 < v < 1000 for v in values)
+    assert out.startswith("val: ")
+
+
 def _args(root: Path, out: Path, **over: str) -> list[str]:
     opts = {
         "--checkpoint": root / "flag.pt",

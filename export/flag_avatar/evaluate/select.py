@@ -1,0 +1,73 @@
+"""`python -m flag_avatar.evaluate.select`: candidate weights side by side on the validation split, the
+figures training configurations and baselines are chosen by (root-relative cm, like docs/results.md).
+
+python -m flag_avatar.evaluate.select --flag RUN/model.pt OTHER/model.pt
+    --regressor export/weights/baselines.pt
+
+Frames are picked as the evaluation picks them (windows of consecutive frames, seed 0), from the
+validation split unless --split says otherwise, so the test split stays unseen until the choice is made.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import torch
+
+from flag_avatar.baselines import train as baseline_store
+from flag_avatar.evaluate import methods
+from flag_avatar.evaluate.data import load_split, select_frames
+from flag_avatar.evaluate.flag import load_flag
+from flag_avatar.evaluate.kinematics import load_body
+from flag_avatar.paths import ROOT, display
+
+COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm")
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m flag_avatar.evaluate.select", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--flag", type=Path, nargs="*", default=[], help="FLAG weights: z = mu_H and z = 0")
+    p.add_argument("--regressor", type=Path, nargs="*", default=[], help="baseline files with a regressor")
+    p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
+    p.add_argument("--split", default="val")
+    p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
+    p.add_argument("--max-frames", type=int, default=40000)
+    p.add_argument("--window", type=int, default=64)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--threads", type=int, default=1)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    if args.threads > 0:
+        torch.set_num_threads(args.threads)
+    full = load_split(args.data, args.split)
+    selection = select_frames(full, args.max_frames, args.window, args.seed)
+    split = full.take(selection.indices)
+    body = load_body(args.body)
+    print(f"{args.split}: {len(split)} frames ({selection.note})\n")
+    print("| weights | decoding | " + " | ".join(c.removesuffix("_cm") for c in COLUMNS) + " |")
+    print("| --- | --- |" + " ---: |" * len(COLUMNS))
+
+    def row(name: str, how: str, pred: methods.Prediction) -> None:
+        assert pred.pose is not None
+        scores = methods.score(body, split, pred.pose)
+        print(f"| {name} | {how} | " + " | ".join(f"{scores[c]:.3f}" for c in COLUMNS) + " |", flush=True)
+
+    for path in args.regressor:
+        b = baseline_store.load(path)
+        if b.regressor is None:
+            raise SystemExit(f"error: {display(path)} holds no regressor")
+        row(display(path), "regressor", methods.predict_regressor(b.regressor, split))
+    for path in args.flag:
+        model = load_flag(path)
+        row(display(path), "z = mu_H", methods.predict_flag_mu(model, split))
+        row(display(path), "z = 0", methods.predict_flag_zero(model, split))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
