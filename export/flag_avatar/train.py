@@ -55,6 +55,7 @@ STAGES = ("flow", "lra", "vis_flow", "vis_lra")
 CLI_STAGES = {"flow": ("flow",), "lra": ("lra",), "visibility": ("vis_flow", "vis_lra"), "all": STAGES}
 CKPT_FORMAT = "flag-train-1"
 LOG_EVERY = 25
+SPIKE_FACTOR = 3.0  # a step whose loss exceeds this many times the running mean is skipped
 CSV_HEADER = ["wall_s", "stage", "step", "split", "metric", "value"]
 
 
@@ -182,6 +183,8 @@ class Trainer:
         # Running sums of the train metrics since the last log row (checkpointed: resume logs the same).
         self.acc: dict[str, float] = {}
         self.n_acc = 0
+        # Running mean of the stage's accepted losses: a step far above it is not taken (see _train_step).
+        self.loss_ema: float | None = None
 
     # checkpoints ------------------------------------------------------------------------------------
     def save(self) -> None:
@@ -197,6 +200,7 @@ class Trainer:
             "wall_s": self.wall,
             "acc": dict(self.acc),
             "n_acc": self.n_acc,
+            "loss_ema": self.loss_ema,
         }
         atomic_save(payload, self.out / "checkpoint.pt")
 
@@ -213,6 +217,7 @@ class Trainer:
         self.done, self.stage, self.step = list(ck["done"]), ck["stage"], int(ck["step"])
         self.opt_state, self.wall = ck["optimizer"], float(ck.get("wall_s", 0.0))
         self.acc, self.n_acc = dict(ck.get("acc", {})), int(ck.get("n_acc", 0))
+        self.loss_ema = ck.get("loss_ema")
         self._truncate_log()
 
     def load_previous(self) -> None:
@@ -262,7 +267,7 @@ class Trainer:
                 need = ", ".join(missing)
                 raise TrainError(f"stage {stage}: needs {need} first in {self.out} (or --stage all)")
             if self.stage != stage:
-                self.stage, self.step, self.opt_state = stage, 0, None
+                self.stage, self.step, self.opt_state, self.loss_ema = stage, 0, None, None
             finished, budget = self._run_stage(stage, budget)
             if not finished:
                 return False
@@ -369,10 +374,18 @@ class Trainer:
             )
             parts, loss = self._lra_losses(batch, pose, vis, progress, g)
         self.opt.zero_grad(set_to_none=True)
+        value = float(loss.detach())
+        # A batch whose loss is not finite, or many times the running mean, would throw the flow off
+        # (clipping bounds the step, not the damage): skip it. Long runs at full learning rate hit such
+        # spikes now and then.
+        spike = self.loss_ema is not None and value > SPIKE_FACTOR * self.loss_ema
+        if not math.isfinite(value) or spike:
+            return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 1.0}
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self._params(stage), tc.grad_clip)
         self.opt.step()
-        return {k: float(v.detach()) for k, v in parts.items()} | {"loss": float(loss.detach())}
+        self.loss_ema = value if self.loss_ema is None else 0.99 * self.loss_ema + 0.01 * value
+        return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 0.0}
 
     def _flow_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor,
                      g: torch.Generator) -> tuple[dict[str, Tensor], Tensor]:

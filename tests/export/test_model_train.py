@@ -89,3 +89,26 @@ def test_stages_can_run_one_by_one(dataset: Path, tmp_path: Path) -> None:
 def test_missing_dataset_is_reported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _run(tmp_path / "nope", tmp_path / "out") == 2
     assert "train.npz: not found" in capsys.readouterr().err
+
+
+def test_a_spiking_or_non_finite_batch_is_skipped(dataset: Path, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    real = train.Trainer._flow_losses
+
+    def spiky(self: train.Trainer, *args: object) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        parts, loss = real(self, *args)  # type: ignore[arg-type]
+        if self.step == 20:
+            loss = loss * 1e6
+        if self.step == 21:
+            loss = loss * float("nan")
+        return parts, loss
+
+    monkeypatch.setattr(train.Trainer, "_flow_losses", spiky)
+    out = tmp_path / "spiky"
+    assert _run(dataset, out, "--stage", "flow") == 0
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    skipped = {int(r["step"]): float(r["value"]) for r in rows
+               if r["stage"] == "flow" and r["split"] == "train" and r["metric"] == "skipped"}
+    assert skipped[25] == pytest.approx(2 / 25) and skipped[30] == 0.0
+    weights = FlagModel.load(out / "flow.pt").state_dict()
+    assert all(bool(torch.isfinite(v).all()) for v in weights.values() if v.is_floating_point())
