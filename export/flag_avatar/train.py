@@ -379,12 +379,14 @@ class Trainer:
         # (clipping bounds the step, not the damage): skip it. Long runs at full learning rate hit such
         # spikes now and then.
         spike = self.loss_ema is not None and value > SPIKE_FACTOR * self.loss_ema
+        if math.isfinite(value):
+            # Skipped steps move the mean too: a lasting change of level is accepted after a few steps.
+            self.loss_ema = value if self.loss_ema is None else 0.99 * self.loss_ema + 0.01 * value
         if not math.isfinite(value) or spike:
             return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 1.0}
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self._params(stage), tc.grad_clip)
         self.opt.step()
-        self.loss_ema = value if self.loss_ema is None else 0.99 * self.loss_ema + 0.01 * value
         return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 0.0}
 
     def _flow_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor,
