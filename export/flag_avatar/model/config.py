@@ -72,16 +72,16 @@ class TrainConfig:
     aug_mirror_p: float = 0.5  # share of each batch mirrored left/right (flag_avatar.data.augment)
     aug_betas_p: float = 0.3  # share re-posed on freshly sampled betas
     # A training frame is drawn with weight (frames of its source)^-source_balance: 0 draws frames
-    # uniformly (the largest source dominates), 1 draws sources uniformly.
-    source_balance: float = 0.0
+    # uniformly (the largest source dominates), 1 draws sources uniformly. 0.5 won on validation.
+    source_balance: float = 0.5
     # Flow stage: w_nll * NLL (per dimension, on poses with Gaussian dequantisation noise of std
     # pose_noise radians) + w_mode * pose loss of the mode f(z = 0; c), as ProHMR trains its flow.
     w_nll: float = 0.1
     w_mode: float = 1.0
     pose_noise: float = 0.05
     # Pose loss (flow mode and LRA decoding): local rotations + root-relative joints (m) + w_wrist *
-    # head-relative wrists (m).
-    w_wrist: float = 3.0
+    # head-relative wrists (m). 10 beat 3 on validation for the whole body, not only the wrists.
+    w_wrist: float = 10.0
     w_mjp: float = 1.0
     w_rec: float = 1.0
     w_lra_nll: float = 1.0  # lra_nll is already per dimension
