@@ -37,7 +37,7 @@ BatchDecode = Callable[[Tensor], Tensor]
 class LatentFitConfig:
     iterations: int = 2
     sigma_position: float = 0.01  # metres
-    sigma_rotation: float = 0.1  # 6D units
+    sigma_rotation: float = 0.5  # 6D units; 0.1 bent the body to the trackers' orientations (validation)
     damping: float = 0.1  # initial lambda
     step: float = 0.01  # finite-difference step in z
     # Frames a Jacobian may serve (secant-updated) after the one whose finite differences computed it;

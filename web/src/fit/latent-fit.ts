@@ -19,7 +19,10 @@ export interface LatentFitOptions {
   readonly iterations?: number;
   /** Assumed hand position noise, metres. Default 0.01. */
   readonly sigmaPosition?: number;
-  /** Assumed rotation noise, 6D units. Default 0.1. */
+  /**
+   * Assumed rotation noise, 6D units. Default 0.5: tighter, the body bends to match the trackers'
+   * orientations (whose device-to-wrist offsets are approximate) and the wrists land further away.
+   */
   readonly sigmaRotation?: number;
   /** Initial Levenberg-Marquardt damping lambda, added to the prior's unit curvature. Default 0.1. */
   readonly damping?: number;
@@ -32,7 +35,7 @@ export interface LatentFitOptions {
   readonly jacobianReuse?: number;
 }
 
-export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.1, damping: 0.1, step: 0.01, jacobianReuse: 4 };
+export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.5, damping: 0.1, step: 0.01, jacobianReuse: 4 };
 export const MAX_FIT_ITERATIONS = 10;
 export const MAX_JACOBIAN_REUSE = 64;
 
