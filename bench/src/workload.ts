@@ -1,7 +1,14 @@
 // The timed workload, shared by the browser page and the Node bench so both measure the same thing:
 // the library's solve() end to end, the sampling path, skinning, and a profile of each model run and FK
 // through onnxruntime-web directly (the same sessions options the library uses).
-import * as ort from 'onnxruntime-web';
+import type * as Ort from 'onnxruntime-web';
+
+// Imported on first use, as the library imports its runtime: a static import would put
+// onnxruntime-web in the page's chunk, which its WASM threads then load (and fail on the DOM code).
+let ort: typeof Ort;
+async function loadOrt(): Promise<void> {
+  ort ??= (await import('onnxruntime-web')) as typeof Ort;
+}
 import { FlagAvatar, type SolvedPose, type SolveOptions, type TrackingInput } from '../../web/src/index.js';
 // FK is internal to the library; the profile times it on its own.
 import { forwardKinematics, restJointsFor, type SkeletonData } from '../../web/src/kinematics.js';
@@ -100,10 +107,11 @@ export function trackingInput(obs: ArrayLike<number>, o: number): TrackingInput 
 }
 
 class DirectModels {
-  private constructor(private readonly s: Record<'lra' | 'generate' | 'normalize', ort.InferenceSession>) {}
+  private constructor(private readonly s: Record<'lra' | 'generate' | 'normalize', Ort.InferenceSession>) {}
 
   static async open(base: string, executionProviders: string[]): Promise<DirectModels> {
-    const opts: ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
+    await loadOrt();
+    const opts: Ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
     const one = async (name: string) => ort.InferenceSession.create(await fetchBytes(joinUrl(base, name)), opts);
     // Sequential, like the library: parallel creation races the one-time wasm initialisation.
     const lra = await one('lra.onnx');
@@ -112,7 +120,7 @@ class DirectModels {
     return new DirectModels({ lra, generate, normalize });
   }
 
-  feeds(inp: BenchInputs, i: number, batch = 1): Record<string, ort.Tensor> {
+  feeds(inp: BenchInputs, i: number, batch = 1): Record<string, Ort.Tensor> {
     const f = i % inp.frames;
     const rep = (a: number[], w: number) => {
       const out = new Float32Array(batch * w);
@@ -126,18 +134,18 @@ class DirectModels {
     };
   }
 
-  async lra(feeds: Record<string, ort.Tensor>): Promise<{ mu: Float32Array; logSigma: Float32Array }> {
+  async lra(feeds: Record<string, Ort.Tensor>): Promise<{ mu: Float32Array; logSigma: Float32Array }> {
     const out = await this.s.lra.run(feeds);
     return { mu: out.mu.data as Float32Array, logSigma: out.log_sigma.data as Float32Array };
   }
 
-  async generate(z: Float32Array, feeds: Record<string, ort.Tensor>): Promise<Float32Array> {
+  async generate(z: Float32Array, feeds: Record<string, Ort.Tensor>): Promise<Float32Array> {
     const batch = z.length / POSE_DIM;
     const out = await this.s.generate.run({ z: new ort.Tensor('float32', z, [batch, POSE_DIM]), ...feeds });
     return out.pose.data as Float32Array;
   }
 
-  async normalize(pose: Float32Array, feeds: Record<string, ort.Tensor>): Promise<void> {
+  async normalize(pose: Float32Array, feeds: Record<string, Ort.Tensor>): Promise<void> {
     await this.s.normalize.run({ pose: new ort.Tensor('float32', pose, [1, POSE_DIM]), ...feeds });
   }
 
@@ -208,6 +216,7 @@ async function profile(m: DirectModels, cfg: WorkloadConfig): Promise<{ ops: Rec
 
 export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> {
   // Read by onnxruntime-web when its wasm first loads: before any session, library or direct.
+  await loadOrt();
   ort.env.wasm.numThreads = cfg.numThreads;
   const g = globalThis as { crossOriginIsolated?: boolean; navigator?: { hardwareConcurrency?: number } };
   const inp = cfg.inputs;
