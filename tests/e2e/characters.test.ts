@@ -4,16 +4,13 @@
 import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
 import type { XRDevice } from 'iwer';
-import type { Browser, Download, Page } from 'playwright-core';
+import type { Download, Page } from 'playwright-core';
 import { Vector3 } from 'three';
 import { BVHLoader } from 'three/examples/jsm/loaders/BVHLoader.js';
 import { GLTFLoader } from 'three/examples/jsm/loaders/GLTFLoader.js';
-import type { ViteDevServer } from 'vite';
-import { afterAll, beforeAll, describe, expect, it } from 'vitest';
+import { describe, expect, it } from 'vitest';
 import { JOINT_NAMES, JOINT_PARENTS } from '../../web/src/body/skeleton.js';
-import { launchChromium } from './support/browser.js';
-import { type DemoSnapshot, openDemo, settled, snapshot } from './support/demo.js';
-import { startDemoServer } from './support/server.js';
+import { type DemoSnapshot, settled, snapshot, useDemoPage } from './support/demo.js';
 
 const vrmFile = resolve(import.meta.dirname, '../../public/characters/flag-body.vrm');
 
@@ -48,22 +45,9 @@ async function downloaded(page: Page, button: string): Promise<{ name: string; b
 }
 
 describe('demo page: your own character (VRM) in WebXR, recorded and exported', () => {
-  let browser: Browser;
-  let server: ViteDevServer;
   let page: Page;
   let errors: string[];
-
-  beforeAll(async () => {
-    let url: string;
-    ({ server, url } = await startDemoServer());
-    browser = await launchChromium();
-    ({ page, errors } = await openDemo(browser, url, '?iwer'));
-  });
-
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
-  });
+  useDemoPage('?iwer', (demo) => ({ page, errors } = demo));
 
   it('loads a VRM by the file picker; it replaces the built-in body and follows the solved pose', async () => {
     await page.setInputFiles('#character-file', vrmFile);

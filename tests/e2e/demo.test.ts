@@ -1,12 +1,9 @@
 // The desktop demo in real headless Chromium: body drawn, gizmo drags, panel controls, uncertainty view.
 // One page is shared by the tests below (loading the models is the slow part); each test leaves the
 // page in the T-pose state it found it in.
-import type { Browser, Page } from 'playwright-core';
-import type { ViteDevServer } from 'vite';
-import { afterAll, beforeAll, describe, expect, it } from 'vitest';
-import { launchChromium } from './support/browser.js';
-import { canvasPixels, differingFraction, dist3, meanColorWhere, openDemo, type Region, settled, snapshot } from './support/demo.js';
-import { startDemoServer } from './support/server.js';
+import type { Page } from 'playwright-core';
+import { describe, expect, it } from 'vitest';
+import { canvasPixels, differingFraction, dist3, meanColorWhere, type Region, settled, snapshot, useDemoPage } from './support/demo.js';
 
 /** Moves a range slider as a user would: the value changes and an `input` event fires. */
 async function setRange(page: Page, selector: string, value: number): Promise<void> {
@@ -20,24 +17,13 @@ const RIGHT_WRIST = 21 * 3;
 const LEFT_WRIST = 20 * 3;
 
 describe('demo page (desktop)', () => {
-  let browser: Browser;
-  let server: ViteDevServer;
   let page: Page;
   let errors: string[];
   let requests: string[];
   let origin: string;
-
-  beforeAll(async () => {
-    let url: string;
-    ({ server, url } = await startDemoServer());
-    origin = new URL(url).origin;
-    browser = await launchChromium();
-    ({ page, errors, requests } = await openDemo(browser, url));
-  });
-
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
+  useDemoPage('', (demo) => {
+    ({ page, errors, requests } = demo);
+    origin = new URL(demo.url).origin;
   });
 
   const bodyRegion = async (): Promise<Region> => {

@@ -1,12 +1,9 @@
 // The WebXR path under the IWER emulated Quest 3 (`?iwer`): Enter VR, then scripted headset and
 // controller / hand-tracking poses drive the solver, the wrists follow, squeeze calibrates the height.
 import type { XRDevice } from 'iwer';
-import type { Browser, Page } from 'playwright-core';
-import type { ViteDevServer } from 'vite';
-import { afterAll, beforeAll, describe, expect, it } from 'vitest';
-import { launchChromium } from './support/browser.js';
-import { dist3, openDemo, settled, snapshot } from './support/demo.js';
-import { startDemoServer } from './support/server.js';
+import type { Page } from 'playwright-core';
+import { describe, expect, it } from 'vitest';
+import { dist3, settled, snapshot, useDemoPage } from './support/demo.js';
 
 const HEAD = 15 * 3;
 const LEFT_WRIST = 20 * 3;
@@ -34,22 +31,9 @@ async function place(page: Page, which: 'head' | `controller-${Side}` | `hand-${
 }
 
 describe('demo page (WebXR, IWER emulated Quest 3)', () => {
-  let browser: Browser;
-  let server: ViteDevServer;
   let page: Page;
   let errors: string[];
-
-  beforeAll(async () => {
-    let url: string;
-    ({ server, url } = await startDemoServer());
-    browser = await launchChromium();
-    ({ page, errors } = await openDemo(browser, url, '?iwer'));
-  });
-
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
-  });
+  useDemoPage('?iwer', (demo) => ({ page, errors } = demo));
 
   it('offers Enter VR and Enter AR, and the VR button starts an immersive session in first person', async () => {
     const s = await snapshot(page);

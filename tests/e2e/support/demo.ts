@@ -1,6 +1,10 @@
 // Helpers for the demo page tests: open it, wait for it, read its canvas pixels.
 import type { Browser, Page } from 'playwright-core';
+import type { ViteDevServer } from 'vite';
+import { afterAll, beforeAll } from 'vitest';
 import type { DemoSnapshot, FlagDemoApi } from '../../../web/demo/hooks.js';
+import { launchChromium } from './browser.js';
+import { startDemoServer } from './server.js';
 
 export type { DemoSnapshot };
 
@@ -25,6 +29,25 @@ export async function openDemo(browser: Browser, url: string, query = '', viewpo
   await page.goto(url + query, { waitUntil: 'load' });
   await page.waitForFunction(() => document.body.dataset.ready === 'true', undefined, { timeout: 90_000 });
   return { page, errors, requests };
+}
+
+/**
+ * In the calling describe: starts the dev server and Chromium and opens the demo at `query` before its
+ * tests (`opened` gets the page and the server's URL), and closes both after them.
+ */
+export function useDemoPage(query: string, opened: (demo: OpenedDemo & { url: string }) => void): void {
+  let browser: Browser | undefined;
+  let server: ViteDevServer | undefined;
+  beforeAll(async () => {
+    let url: string;
+    ({ server, url } = await startDemoServer());
+    browser = await launchChromium();
+    opened({ ...(await openDemo(browser, url, query)), url });
+  });
+  afterAll(async () => {
+    await browser?.close();
+    await server?.close();
+  });
 }
 
 export function snapshot(page: Page): Promise<DemoSnapshot> {
