@@ -2,7 +2,8 @@
 import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
-import type { SolvedPose, SolveResult, TrackingInput } from '../../web/src/index.js';
+import { expect } from 'vitest';
+import { FlagAvatar, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
 import { FlagModels, type ModelBytes, type ModelUrls } from '../../web/src/models.js';
 
 export const modelsDir = resolve(import.meta.dirname, '../../public/models');
@@ -28,4 +29,17 @@ export const standing: TrackingInput = {
 export function ok(r: SolveResult): SolvedPose {
   if (r.status !== 'ok') throw new Error(`expected a pose, got ${r.status}`);
   return r;
+}
+
+/** The error create() rejects with for `options` (an avatar it makes instead is disposed, and the test fails). */
+export async function createRejection<E extends Error>(options: Parameters<typeof FlagAvatar.create>[0], type: abstract new (...args: never[]) => E): Promise<E> {
+  const settled = await FlagAvatar.create(options).then(
+    async (a) => {
+      await a.dispose();
+      return null;
+    },
+    (e: unknown) => e,
+  );
+  expect(settled).toBeInstanceOf(type);
+  return settled as E;
 }

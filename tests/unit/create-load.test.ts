@@ -7,7 +7,7 @@ import { join } from 'node:path';
 import { afterAll, beforeAll, describe, expect, it, vi } from 'vitest';
 import { Engine } from '../../web/src/engine.js';
 import { FlagAvatar, FlagInputError, FlagLoadError, FlagTimeoutError } from '../../web/src/index.js';
-import { modelBaseUrl, modelsDir } from './avatar-helpers.js';
+import { createRejection, modelBaseUrl, modelsDir } from './avatar-helpers.js';
 
 const HTML = '<!doctype html><html><head><title>app</title></head><body><div id="app"></div></body></html>';
 const asset = (name: string): Buffer => readFileSync(join(modelsDir, name));
@@ -90,17 +90,7 @@ describe('FlagAvatar.create with misbehaving servers', () => {
     await new Promise((r) => server?.close(r));
   });
 
-  async function failure(options: Parameters<typeof FlagAvatar.create>[0]): Promise<Error> {
-    const settled = await FlagAvatar.create(options).then(
-      async (a) => {
-        await a.dispose();
-        return null;
-      },
-      (e: unknown) => e,
-    );
-    expect(settled).toBeInstanceOf(Error);
-    return settled as Error;
-  }
+  const failure = (options: Parameters<typeof FlagAvatar.create>[0]): Promise<Error> => createRejection(options, Error);
 
   it('HTML for manifest.json (a wrong modelBaseUrl): says so and what to do', async () => {
     for (const mode of ['spa', 'html-untyped']) {

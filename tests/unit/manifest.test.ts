@@ -5,9 +5,9 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
-import { FlagAvatar, FlagLoadError } from '../../web/src/index.js';
+import { FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
-import { modelsDir } from './avatar-helpers.js';
+import { createRejection, modelsDir } from './avatar-helpers.js';
 
 const shipped = JSON.parse(readFileSync(join(modelsDir, 'manifest.json'), 'utf8')) as Record<string, unknown>;
 const URL_ = 'https://example.test/models/manifest.json';
@@ -84,16 +84,8 @@ function replaceListed(dir: string, name: string, bytes: Uint8Array): void {
   });
 }
 
-async function createError(base: string | URL): Promise<FlagLoadError> {
-  const e = await FlagAvatar.create({ modelBaseUrl: base }).then(
-    async (a) => {
-      await a.dispose();
-      return null;
-    },
-    (err: unknown) => err,
-  );
-  expect(e).toBeInstanceOf(FlagLoadError);
-  return e as FlagLoadError;
+function createError(base: string | URL): Promise<FlagLoadError> {
+  return createRejection({ modelBaseUrl: base }, FlagLoadError);
 }
 
 describe('FlagAvatar.create: missing or corrupted assets give FlagLoadError naming the URL', () => {
