@@ -107,10 +107,10 @@ def consecutive_window(clip: np.ndarray, frame: np.ndarray, n: int, seed: int) -
     if not fits:
         s, e = max(zip(starts, ends, strict=True), key=lambda r: r[1] - r[0])
         return np.arange(s, e)
-    windows = np.array([e - s - n + 1 for s, e in fits])
-    k = int(np.random.default_rng(seed).integers(windows.sum()))
-    run = int(np.searchsorted(np.cumsum(windows), k, side="right"))
-    first = fits[run][0] + k - (int(np.cumsum(windows)[run - 1]) if run else 0)
+    ends_at = np.cumsum([e - s - n + 1 for s, e in fits])  # windows up to and including each run
+    k = int(np.random.default_rng(seed).integers(ends_at[-1]))
+    run = int(np.searchsorted(ends_at, k, side="right"))
+    first = fits[run][0] + k - (int(ends_at[run - 1]) if run else 0)
     return np.arange(first, first + n)
 
 

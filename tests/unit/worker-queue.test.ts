@@ -212,7 +212,7 @@ describe('WorkerRunner', () => {
     const p = runner.solve(request());
     for (let i = 0; i < 5; i++) {
       await new Promise((r) => setTimeout(r, 30));
-      w.send({ type: 'busy', id: solveId });
+      w.send({ type: 'busy' });
     }
     w.send({ type: 'ok', id: solveId, batch: emptyBatch });
     await expect(p).resolves.toBe(emptyBatch);

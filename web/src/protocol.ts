@@ -15,8 +15,8 @@ export type ToWorker =
 export type FromWorker =
   | { type: 'ok'; id: number; batch?: SolveBatch; logLikelihood?: Float64Array; numThreads?: number }
   | { type: 'error'; id: number; error: SerializedError }
-  // Sent between model runs of a long call: the worker is alive and working on `id`.
-  | { type: 'busy'; id: number };
+  // Sent between model runs of a long call: the worker is alive and working.
+  | { type: 'busy' };
 
 /** What the avatar needs from whoever runs the models: an in-process Engine or a worker proxy. */
 export interface Runner {

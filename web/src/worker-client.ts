@@ -34,14 +34,14 @@ export class WorkerRunner implements Runner {
     private readonly replyTimeoutMs: number,
   ) {
     worker.addEventListener('message', (ev: MessageEvent<FromWorker>) => {
+      const m = ev.data;
+      const p = m.type === 'busy' ? undefined : this.pending.get(m.id);
+      if (m.type !== 'busy') this.pending.delete(m.id);
+      // Any word restarts the wait (a heartbeat included); with nothing left pending there is none.
       this.rearm();
-      if (ev.data.type === 'busy') return;
-      const p = this.pending.get(ev.data.id);
-      if (!p) return;
-      this.pending.delete(ev.data.id);
-      if (this.pending.size === 0) clearTimeout(this.watchdog);
-      if (ev.data.type === 'ok') p.resolve(ev.data);
-      else p.reject(deserializeError(ev.data.error));
+      if (!p || m.type === 'busy') return;
+      if (m.type === 'ok') p.resolve(m);
+      else p.reject(deserializeError(m.error));
     });
     worker.addEventListener('error', (ev: ErrorEvent) => {
       // An uncaught error or a failed module load: nothing in flight will ever be answered.

@@ -14,13 +14,11 @@ interface WorkerScope {
 
 const scope = globalThis as unknown as WorkerScope;
 let engine: Engine | null = null;
-// The call being answered and when the page last heard of it, for the 'busy' heartbeats.
-let current = 0;
+// When the page last heard from this side, for the 'busy' heartbeats.
 let lastWord = 0;
 const BUSY_EVERY_MS = 250;
 
 async function handle(msg: ToWorker): Promise<void> {
-  current = msg.id;
   lastWord = performance.now();
   try {
     switch (msg.type) {
@@ -35,7 +33,7 @@ async function handle(msg: ToWorker): Promise<void> {
           const now = performance.now();
           if (now - lastWord < BUSY_EVERY_MS) return;
           lastWord = now;
-          scope.postMessage({ type: 'busy', id: current });
+          scope.postMessage({ type: 'busy' });
         };
         engine = new Engine(models, msg.skeleton);
         scope.postMessage({ type: 'ok', id: msg.id, numThreads: models.numThreads });

@@ -58,7 +58,11 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
     z = torch.zeros(n, mu.shape[1], dtype=torch.float64)
     damping = torch.full((n,), cfg.damping, dtype=torch.float64)
     pose = torch.zeros(n, mu.shape[1], dtype=torch.float64)
-    jac = torch.zeros(n, RESIDUAL_ROWS, mu.shape[1], dtype=torch.float64)
+    # The carried Jacobian is state of a run, not of a frame: one per run (8 MB, not 0.5 GB for a split).
+    run_of = np.empty(n, dtype=np.int64)
+    for k, r in enumerate(runs(split)):
+        run_of[r] = k
+    jac = torch.zeros(int(run_of.max(initial=-1)) + 1, RESIDUAL_ROWS, mu.shape[1], dtype=torch.float64)
     age = torch.full((n,), -1, dtype=torch.long)
     for idx in _steps(split):
         first = _run_start(split, idx)
@@ -74,9 +78,10 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
             with torch.no_grad():
                 return model.generate(rows.reshape(b * k, d), rep(obs), rep(betas), rep(v)).reshape(b, k, d)
 
-        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0, jac[prev], a0)
+        run = run_of[idx]
+        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0, jac[run], a0)
         z[idx], damping[idx], pose[idx] = res.z, res.damping, res.pose
-        jac[idx], age[idx] = res.jacobian, res.jacobian_age
+        jac[run], age[idx] = res.jacobian, res.jacobian_age
     return pose.float()
 
 
