@@ -136,6 +136,12 @@ const emptyBatch = { n: 1 } as unknown as SolveBatch;
 const skeleton = { parents: [-1], restJoints: new Float64Array(3), restJointDirs: new Float64Array(30) };
 const models = { lra: new Uint8Array(1), generate: new Uint8Array(1), normalize: new Uint8Array(1) };
 const urls = { lra: 'a', generate: 'b', normalize: 'c' };
+/** A runner on `w` with its models opened, as create() makes one. */
+async function start(w: WorkerLike, signal?: AbortSignal, replyTimeoutMs?: number): Promise<WorkerRunner> {
+  const runner = WorkerRunner.open(w, replyTimeoutMs);
+  await runner.init(models, urls, {}, skeleton, signal);
+  return runner;
+}
 const request = (): SolveRequest => ({ frames: new Float64Array(39), betas: new Float64Array(10), latent: 'mean', samples: 0, seed: 1 });
 
 describe('WorkerRunner', () => {
@@ -145,7 +151,7 @@ describe('WorkerRunner', () => {
       if (m.type === 'solve') return m.request.seed === 1 ? { type: 'ok', id: m.id, batch: emptyBatch } : { type: 'error', id: m.id, error: serializeError(new FlagInputError('head.position', 'bad')) };
       return { type: 'error', id: m.id, error: serializeError(new FlagLoadError('https://x/lra.onnx', 'gone')) };
     });
-    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton);
+    const runner = await start(w);
     await expect(runner.solve(request())).resolves.toBe(emptyBatch);
     const err = await runner.solve({ ...request(), seed: 2 }).catch((e: unknown) => e);
     expect(err).toBeInstanceOf(FlagInputError);
@@ -163,21 +169,21 @@ describe('WorkerRunner', () => {
 
   it('fails everything in flight when the worker crashes, and terminates it when init fails', async () => {
     const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id } : null));
-    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton);
+    const runner = await start(w);
     const p = runner.solve(request());
     w.crash('out of memory');
     await expect(p).rejects.toThrow(/inference worker failed: out of memory/);
     await expect(runner.solve(request())).rejects.toThrow(/out of memory/);
 
     const bad = new FakeWorker((m) => ({ type: 'error', id: m.id, error: serializeError(new FlagLoadError('u', 'corrupt model')) }));
-    await expect(WorkerRunner.start(bad, models, urls, {}, skeleton)).rejects.toBeInstanceOf(FlagLoadError);
+    await expect(start(bad)).rejects.toBeInstanceOf(FlagLoadError);
     expect(bad.terminated).toBe(true);
   });
 
   it('gives up on a worker that never answers init when aborted, and terminates it', async () => {
     const silent = new FakeWorker(() => null);
     const controller = new AbortController();
-    const started = WorkerRunner.start(silent, models, urls, {}, skeleton, controller.signal);
+    const started = start(silent, controller.signal);
     const reason = new FlagTimeoutError('runtime', 50, 'test');
     setTimeout(() => controller.abort(reason), 20);
     await expect(started).rejects.toBe(reason);
@@ -187,7 +193,7 @@ describe('WorkerRunner', () => {
   it('takes a worker that goes silent with a call waiting for dead: typed error, terminated, later calls too', async () => {
     // Answers init, then nothing: what a killed worker looks like from the page (no event at all).
     const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id } : null));
-    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton, undefined, 60);
+    const runner = await start(w, undefined, 60);
     const started = performance.now();
     const err = await runner.solve(request()).catch((e: unknown) => e);
     expect(err).toBeInstanceOf(FlagWorkerError);
@@ -207,7 +213,7 @@ describe('WorkerRunner', () => {
       if (m.type === 'solve') solveId = m.id;
       return null;
     });
-    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton, undefined, 60);
+    const runner = await start(w, undefined, 60);
     await new Promise((r) => setTimeout(r, 150)); // idle: nothing is waiting, nothing to time out
     const p = runner.solve(request());
     for (let i = 0; i < 5; i++) {
@@ -221,7 +227,7 @@ describe('WorkerRunner', () => {
 
   it('a crash is a FlagWorkerError too', async () => {
     const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id } : null));
-    const runner = await WorkerRunner.start(w, models, urls, {}, skeleton);
+    const runner = await start(w);
     const p = runner.solve(request());
     w.crash('out of memory');
     await expect(p).rejects.toMatchObject({ name: 'FlagWorkerError', reason: 'crashed' });
@@ -229,6 +235,6 @@ describe('WorkerRunner', () => {
 
   it('reports the thread count the worker answered init with', async () => {
     const w = new FakeWorker((m) => (m.type === 'init' ? { type: 'ok', id: m.id, numThreads: 3 } : null));
-    expect((await WorkerRunner.start(w, models, urls, {}, skeleton)).numThreads).toBe(3);
+    expect((await start(w)).numThreads).toBe(3);
   });
 });

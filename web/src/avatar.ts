@@ -212,11 +212,11 @@ export class FlagAvatar {
     const deadline = new Deadline(timeoutMs);
     const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads };
     // The runtime's WASM loads while the models download: the two are the bulk of create().
-    const early = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
+    const worker = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
     try {
-      return await FlagAvatar.load(early, runtime, options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
+      return await FlagAvatar.load(worker, runtime, options, offsets, postOptions, defaultBetas, bodyKind, warmup, deadline);
     } catch (e) {
-      early.worker?.abandon();
+      worker?.abandon();
       throw e;
     } finally {
       deadline.clear();
@@ -224,7 +224,7 @@ export class FlagAvatar {
   }
 
   private static async load(
-    early: EarlyRuntime,
+    worker: WorkerRunner | null,
     runtime: RuntimeOptions,
     options: CreateOptions,
     offsets: ResolvedOffsets,
@@ -264,7 +264,7 @@ export class FlagAvatar {
     const models: ModelBytes = { lra, generate, normalize };
     const started = await deadline.run(
       'runtime',
-      finishRuntime(early, models, urls, runtime, body.skeleton, signal),
+      finishRuntime(worker, models, urls, runtime, body.skeleton, signal),
       (late) => late.runner.release(),
     );
     const post = new PostProcess(body.skeleton, postOptions);
@@ -398,35 +398,31 @@ export class FlagAvatar {
   }
 }
 
-/** The runtime as create() starts it, before the models are there: a worker, or the page's own. */
-interface EarlyRuntime {
-  readonly worker: WorkerRunner | null;
-}
-
-function beginRuntime(wantWorker: boolean, runtime: RuntimeOptions, workerTimeoutMs: number): EarlyRuntime {
+/** Starts the runtime before the models are there: in a worker (returned), or in the page (null). */
+function beginRuntime(wantWorker: boolean, runtime: RuntimeOptions, workerTimeoutMs: number): WorkerRunner | null {
   if (wantWorker && typeof Worker !== 'undefined') {
     // Vite (dev and build) bundles the worker from this pattern; the module needs `type: 'module'`.
     const worker = new Worker(new URL('./worker.ts', import.meta.url), { type: 'module', name: 'flag-avatar' });
     const runner = WorkerRunner.open(worker as unknown as WorkerLike, workerTimeoutMs);
     runner.preload(runtime);
-    return { worker: runner };
+    return runner;
   }
   // A failed start resurfaces from FlagModels.create(), which waits for the same one.
   prepareRuntime(runtime).catch(() => undefined);
-  return { worker: null };
+  return null;
 }
 
 async function finishRuntime(
-  early: EarlyRuntime,
+  worker: WorkerRunner | null,
   models: ModelBytes,
   urls: ModelUrls,
   runtime: RuntimeOptions,
   skeleton: SkeletonData,
   signal: AbortSignal,
 ): Promise<{ runner: Runner; worker: boolean; numThreads: number }> {
-  if (early.worker) {
-    await early.worker.init(models, urls, runtime, skeleton, signal);
-    return { runner: early.worker, worker: true, numThreads: early.worker.numThreads };
+  if (worker) {
+    await worker.init(models, urls, runtime, skeleton, signal);
+    return { runner: worker, worker: true, numThreads: worker.numThreads };
   }
   const loaded = await FlagModels.create(models, urls, runtime);
   return { runner: new Engine(loaded, skeleton), worker: false, numThreads: loaded.numThreads };

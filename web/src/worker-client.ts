@@ -63,20 +63,6 @@ export class WorkerRunner implements Runner {
     return new WorkerRunner(worker, replyTimeoutMs);
   }
 
-  static async start(
-    worker: WorkerLike,
-    models: ModelBytes,
-    urls: ModelUrls,
-    runtime: RuntimeOptions,
-    skeleton: SkeletonData,
-    signal?: AbortSignal,
-    replyTimeoutMs = DEFAULT_WORKER_TIMEOUT_MS,
-  ): Promise<WorkerRunner> {
-    const runner = WorkerRunner.open(worker, replyTimeoutMs);
-    await runner.init(models, urls, runtime, skeleton, signal);
-    return runner;
-  }
-
   /**
    * Starts onnxruntime-web in the worker. Its outcome needs no handling here: the worker's init waits
    * for the same start and answers with its error, if any.
