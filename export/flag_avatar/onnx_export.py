@@ -9,6 +9,11 @@ Each model is one self-contained file (opset 17, dynamic batch B, float32, defau
   lra.onnx             observation [B,3,9], betas [B,10], hand_visible [B,2] -> mu [B,66], log_sigma [B,66]
   flow_generate.onnx   z [B,66], observation, betas, hand_visible             -> pose [B,66]
   flow_normalize.onnx  pose [B,66], observation, betas, hand_visible          -> z [B,66], logdet [B]
+
+A temporal model (temporal.window = T > 1) adds
+  temporal.onnx        window [B,T,3,9], window_visible [B,T,2], window_valid [B,T] -> temporal [B,F]
+and the three graphs above take `temporal` [B,F] as one more input; the manifest's `temporal` entry
+gives T, the rate and F.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ from .model.condition import observation_from_joints
 from .model.config import NUM_JOINTS
 from .model.kinematics import load_body
 from .model.synthetic import synthetic_arrays
+from .model.temporal import Window, clip_starts, to_current_frame, window_rows
 
 OPSET = 17
 TOLERANCE = 1e-4
@@ -54,8 +60,9 @@ class LRAGraph(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, observation: Tensor, betas: Tensor, hand_visible: Tensor) -> tuple[Tensor, Tensor]:
-        return self.model.latent_region(observation, betas, hand_visible)
+    def forward(self, observation: Tensor, betas: Tensor, hand_visible: Tensor,
+                temporal: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        return self.model.latent_region(observation, betas, hand_visible, temporal)
 
 
 class GenerateGraph(nn.Module):
@@ -63,8 +70,9 @@ class GenerateGraph(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, z: Tensor, observation: Tensor, betas: Tensor, hand_visible: Tensor) -> Tensor:
-        return self.model.flow.inverse(z, self.model.context(observation, betas, hand_visible))[0]
+    def forward(self, z: Tensor, observation: Tensor, betas: Tensor, hand_visible: Tensor,
+                temporal: Tensor | None = None) -> Tensor:
+        return self.model.flow.inverse(z, self.model.context(observation, betas, hand_visible, temporal))[0]
 
 
 class NormalizeGraph(nn.Module):
@@ -72,16 +80,36 @@ class NormalizeGraph(nn.Module):
         super().__init__()
         self.model = model
 
-    def forward(self, pose: Tensor, observation: Tensor, betas: Tensor,
-                hand_visible: Tensor) -> tuple[Tensor, Tensor]:
-        return self.model.flow(pose, self.model.context(observation, betas, hand_visible))
+    def forward(self, pose: Tensor, observation: Tensor, betas: Tensor, hand_visible: Tensor,
+                temporal: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        return self.model.flow(pose, self.model.context(observation, betas, hand_visible, temporal))
 
 
-SPECS: dict[str, tuple[type[nn.Module], list[str], list[str]]] = {
-    "lra.onnx": (LRAGraph, COND_INPUTS, ["mu", "log_sigma"]),
-    "flow_generate.onnx": (GenerateGraph, ["z", *COND_INPUTS], ["pose"]),
-    "flow_normalize.onnx": (NormalizeGraph, ["pose", *COND_INPUTS], ["z", "logdet"]),
-}
+class TemporalGraph(nn.Module):
+    def __init__(self, model: FlagModel) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, window: Tensor, window_visible: Tensor, window_valid: Tensor) -> Tensor:
+        return self.model.encode_window(Window(window, window_visible, window_valid))
+
+
+WINDOW_INPUTS = ["window", "window_visible", "window_valid"]
+Spec = tuple[type[nn.Module], list[str], list[str]]
+
+
+def specs(model: FlagModel) -> dict[str, Spec]:
+    """File -> (graph, input names, output names) of the models a checkpoint exports to."""
+    cond = [*COND_INPUTS, "temporal"] if model.temporal is not None else COND_INPUTS
+    out: dict[str, Spec] = {
+        "lra.onnx": (LRAGraph, cond, ["mu", "log_sigma"]),
+        "flow_generate.onnx": (GenerateGraph, ["z", *cond], ["pose"]),
+        "flow_normalize.onnx": (NormalizeGraph, ["pose", *cond], ["z", "logdet"]),
+    }
+    if model.temporal is not None:
+        # First: the other graphs' example `temporal` input is this graph's output.
+        out = {"temporal.onnx": (TemporalGraph, WINDOW_INPUTS, ["temporal"]), **out}
+    return out
 
 
 # -- inputs ------------------------------------------------------------------------------------------
@@ -104,22 +132,38 @@ def body_arrays(batch: int, seed: int) -> dict[str, Tensor]:
     return {"obs": obs.float(), "betas": betas.float(), "pose": pose.float()}
 
 
-def example_inputs(batch: int, seed: int, hand_visible: list[list[float]] | None = None) -> dict[str, Tensor]:
+def example_inputs(batch: int, seed: int, hand_visible: list[list[float]] | None = None,
+                   window: int = 1) -> dict[str, Tensor]:
     """Plausible inputs: observations of a random pose on the stick figure, hidden rows filled with junk
-    (they must be ignored), a random z and a random pose."""
+    (they must be ignored), a random z and a random pose; with `window` > 1 also a window of that many
+    slots drifting towards the current observation, its first slots invalid in the second sample."""
     arrays = body_arrays(batch, seed)
     g = torch.Generator().manual_seed(seed + 7)
     vis = torch.ones(batch, 2) if hand_visible is None else torch.tensor(hand_visible, dtype=torch.float32)
     obs = arrays["obs"].clone()
     hidden = torch.cat([torch.zeros(batch, 1, dtype=torch.bool), vis < 0.5], dim=1)
+    clean = obs.clone()
     obs[hidden] = 50.0 * torch.randn(int(hidden.sum()), 9, generator=g)
-    return {
+    out = {
         "observation": obs,
         "betas": arrays["betas"],
         "hand_visible": vis,
         "z": torch.randn(batch, 66, generator=g),
         "pose": arrays["pose"].reshape(batch, 66),
     }
+    if window > 1:
+        back = torch.arange(window - 1, -1, -1, dtype=torch.float32).view(1, window, 1, 1) / 30.0
+        step = torch.zeros(batch, 1, 3, 9)
+        step[..., 6:9] = 0.3 * torch.randn(batch, 1, 3, 3, generator=g)
+        win = clean.unsqueeze(1) - back * step
+        valid = torch.ones(batch, window)
+        if batch > 1:
+            valid[1, : window // 3] = 0.0
+        win_vis = vis.unsqueeze(1).expand(batch, window, 2).clone()
+        win_hidden = torch.cat([torch.zeros(batch, window, 1, dtype=torch.bool), win_vis < 0.5], dim=2)
+        win[win_hidden] = 50.0 * torch.randn(int(win_hidden.sum()), 9, generator=g)
+        out.update(window=win.contiguous(), window_visible=win_vis, window_valid=valid)
+    return out
 
 
 def _inputs_for(names: list[str], inputs: dict[str, Tensor]) -> tuple[Tensor, ...]:
@@ -166,13 +210,23 @@ def op_types(path: Path) -> list[str]:
     return sorted({n.op_type for n in onnx.load(str(path)).graph.node})
 
 
+def model_inputs(model: FlagModel, batch: int, seed: int,
+                 hand_visible: list[list[float]] | None = None) -> dict[str, Tensor]:
+    """example_inputs for this model, with a temporal model's `temporal` features of the window."""
+    inputs = example_inputs(batch, seed, hand_visible, model.window)
+    if model.temporal is not None:
+        temporal = torch_outputs(model, "temporal.onnx", inputs)["temporal"]
+        inputs["temporal"] = torch.from_numpy(temporal)
+    return inputs
+
+
 def export_all(model: FlagModel, out: Path) -> dict[str, Path]:
     model = model.eval()
     out.mkdir(parents=True, exist_ok=True)
-    inputs = example_inputs(2, seed=0)
+    inputs = model_inputs(model, 2, seed=0)
     paths: dict[str, Path] = {}
     with torch.no_grad():
-        for fname, (cls, names_in, names_out) in SPECS.items():
+        for fname, (cls, names_in, names_out) in specs(model).items():
             path = out / fname
             _export_one(cls(model), names_in, names_out, path, inputs)
             paths[fname] = path
@@ -181,7 +235,7 @@ def export_all(model: FlagModel, out: Path) -> dict[str, Path]:
 
 # -- verification ------------------------------------------------------------------------------------
 def torch_outputs(model: FlagModel, fname: str, inputs: dict[str, Tensor]) -> dict[str, np.ndarray]:
-    cls, names_in, names_out = SPECS[fname]
+    cls, names_in, names_out = specs(model)[fname]
     with torch.no_grad():
         res = cls(model.eval())(*_inputs_for(names_in, inputs))
     res_t = res if isinstance(res, tuple) else (res,)
@@ -224,7 +278,8 @@ def verify(model: FlagModel, paths: dict[str, Path]) -> tuple[float, list[dict[s
     worst = 0.0
     cases = []
     for case in test_cases():
-        inputs = in_distribution(model, example_inputs(case["batch"], case["seed"], case["hand_visible"]))
+        example = model_inputs(model, case["batch"], case["seed"], case["hand_visible"])
+        inputs = in_distribution(model, example)
         outputs: dict[str, dict[str, np.ndarray]] = {}
         for fname, path in paths.items():
             ref = torch_outputs(model, fname, inputs)
@@ -238,16 +293,23 @@ def verify(model: FlagModel, paths: dict[str, Path]) -> tuple[float, list[dict[s
             outputs[fname.removesuffix(".onnx")] = ref
         cases.append({"case": case, "inputs": inputs, "outputs": outputs})
     # Hidden hands must be ignored: different junk in their rows, same outputs.
-    inputs = in_distribution(model, example_inputs(3, 12, [[1, 1], [0, 1], [1, 0]]))
+    inputs = in_distribution(model, model_inputs(model, 3, 12, [[1, 1], [0, 1], [1, 0]]))
     hidden_rows = torch.cat([torch.zeros(3, 1, dtype=torch.bool), inputs["hand_visible"] < 0.5], dim=1)
     other_obs = inputs["observation"].clone()
     other_obs[hidden_rows] = -3.0
     other = dict(inputs, observation=other_obs)
+    if model.temporal is not None:
+        # Neither hidden rows nor the slots before the history starts may reach the features.
+        win = inputs["window"].clone()
+        win[hidden_rows.unsqueeze(1).expand(-1, model.window, -1)] = -3.0
+        win[inputs["window_valid"] < 0.5] = 7.0
+        other["window"] = win
     for fname, path in paths.items():
         a, b = onnx_outputs(path, inputs), onnx_outputs(path, other)
         for name in a:
             if parity_error(a[name], b[name]) > TOLERANCE:
-                raise ExportError(f"{fname}: output {name} depends on a hidden hand's observation row")
+                raise ExportError(f"{fname}: output {name} depends on a hidden hand's observation row "
+                                  "or on padding before the history starts")
     return worst, cases
 
 
@@ -303,7 +365,8 @@ def body_version(out: Path) -> str:
     return f"body-sha256-{sha256(asset)[:12]}"
 
 
-def write_manifest(out: Path, model_version: str, body_dir: Path | None = None) -> Path:
+def write_manifest(out: Path, model_version: str, body_dir: Path | None = None,
+                   temporal: dict[str, float] | None = None) -> Path:
     """OUT/manifest.json: sizes and digests of the ONNX files in OUT and of the body assets, which live in
     OUT or, for a second model set sharing the default one's body, in `body_dir` (recorded as the
     relative `body_base`, e.g. "../")."""
@@ -318,6 +381,8 @@ def write_manifest(out: Path, model_version: str, body_dir: Path | None = None) 
         "files": [{"name": p.name, "bytes": p.stat().st_size, "sha256": sha256(p)}
                   for p in sorted(files, key=lambda p: p.name)],
     }
+    if temporal is not None:
+        manifest["temporal"] = temporal
     if body_dir.resolve() != out.resolve():
         manifest["body_base"] = Path(os.path.relpath(body_dir.resolve(), out.resolve())).as_posix() + "/"
     path = out / "manifest.json"
@@ -325,6 +390,14 @@ def write_manifest(out: Path, model_version: str, body_dir: Path | None = None) 
     tmp.write_text(json.dumps(manifest, indent=2) + "\n")
     tmp.replace(path)
     return path
+
+
+def temporal_entry(model: FlagModel) -> dict[str, float] | None:
+    """The manifest's description of a temporal model's window (None for a per-frame model)."""
+    if model.temporal is None:
+        return None
+    t = model.cfg.temporal
+    return {"window": t.window, "rate": t.rate, "features": t.features}
 
 
 # -- random init -------------------------------------------------------------------------------------
@@ -335,7 +408,12 @@ def random_init_model(cfg: Config, seed: int = 0) -> FlagModel:
     model = FlagModel(cfg)
     data = synthetic_arrays(2048, seed)
     feats = torch.cat([data["joint_rot6d"], data["joints"]], dim=-1)
-    model.fit_stats(data["pose"].reshape(-1, 66), data["obs"], data["betas"], feats)
+    window = None
+    if model.temporal is not None:
+        rows, valid = window_rows(torch.arange(2048), clip_starts(data["clip_id"].long()), model.window)
+        window = Window(to_current_frame(data["obs"][rows], data["yaw"][rows], data["origin"][rows]),
+                        torch.ones(2048, model.window, 2), valid.float())
+    model.fit_stats(data["pose"].reshape(-1, 66), data["obs"], data["betas"], feats, window)
     with torch.no_grad():
         for mod in model.modules():
             if isinstance(mod, nn.Linear) and not mod.weight.any():
@@ -366,8 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     if args.manifest_only:
         old = args.out / "manifest.json"
-        version = json.loads(old.read_text())["model_version"] if old.exists() else "none"
-        print(write_manifest(args.out, version, args.body_dir))
+        prev = json.loads(old.read_text()) if old.exists() else {}
+        version = prev.get("model_version", "none")
+        print(write_manifest(args.out, version, args.body_dir, prev.get("temporal")))
         return 0
     if args.checkpoint is not None:
         model = FlagModel.load(args.checkpoint)
@@ -390,7 +469,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.fixture:
         print(write_parity_fixture(cases, paths, version, args.fixture))
     if not args.no_manifest:
-        print(write_manifest(args.out, version, args.body_dir))
+        print(write_manifest(args.out, version, args.body_dir, temporal_entry(model)))
     return 0
 
 

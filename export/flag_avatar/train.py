@@ -35,7 +35,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from flag_avatar.model import Config, FlagModel, get_config
-from flag_avatar.model.config import TrainConfig
+from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.curriculum import sample_visible
 from flag_avatar.model.data import DatasetError, frame_sources, joint_features, load_split, source_weights
 from flag_avatar.model.flag import Mode
@@ -49,6 +49,14 @@ from flag_avatar.model.losses import (
     pose_loss,
     rot6d_distance,
     rotation_distance,
+)
+from flag_avatar.model.temporal import (
+    Window,
+    clip_starts,
+    hide_hands,
+    simulate_tracking,
+    to_current_frame,
+    window_rows,
 )
 
 STAGES = ("flow", "lra", "vis_flow", "vis_lra")
@@ -123,12 +131,26 @@ def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
             new_betas = aug.sample_betas(idx.numel(), g).to(device)
             fresh = reposer(out["pose"][idx], out["trans"][idx], out["betas"][idx], new_betas)
             out.update({k: out[k].index_copy(0, idx, v) for k, v in fresh.items() if k in out})
+            if "win_obs" in out:
+                # Every frame of the window re-posed on the same new body, each in its own canonical frame.
+                t = out["win_obs"].shape[1]
+                flat = reposer(out["win_pose"][idx].flatten(0, 1), out["win_trans"][idx].flatten(0, 1),
+                               out["win_betas"][idx].flatten(0, 1), new_betas.repeat_interleave(t, 0))
+                out["win_obs"] = out["win_obs"].index_copy(0, idx, flat["obs"].unflatten(0, (-1, t)))
         idx = pick(b, tc.aug_mirror_p, g, device)
         if idx.numel():
             fields = ("pose", "trans", "betas", "joints", "joint_rot6d", "obs")
             sub = {k: out[k][idx] for k in fields if k in out}
             mirrored = aug.mirror(sub, body.rest_joints(sub["betas"])[:, 0])
             out.update({k: out[k].index_copy(0, idx, v) for k, v in mirrored.items()})
+            if "win_obs" in out:
+                # Mirroring the world (x -> -x) mirrors every canonical frame: yaw -> -yaw, origin x -> -x.
+                w = out["win_obs"][idx]
+                flipped = aug.mirror_obs(w.flatten(0, 1)).unflatten(0, w.shape[:2])
+                out["win_obs"] = out["win_obs"].index_copy(0, idx, flipped)
+                out["win_yaw"] = out["win_yaw"].index_copy(0, idx, -out["win_yaw"][idx])
+                flip = torch.tensor([-1.0, 1.0, 1.0], device=device)
+                out["win_origin"] = out["win_origin"].index_copy(0, idx, out["win_origin"][idx] * flip)
         return out
 
     return apply
@@ -141,19 +163,27 @@ class Data:
     val: dict[str, Tensor]
     # Per-frame sampling weights of the training frames; None samples them uniformly.
     weights: Tensor | None = None
+    # Temporal models: frames per window, and the first row of every training row's clip.
+    window: int = 1
+    starts: Tensor | None = None
 
     @staticmethod
-    def load(root: Path, val_frames: int, device: torch.device, source_balance: float = 0.0) -> Data:
-        train = load_split(root, "train")
-        val = load_split(root, "val")
+    def load(root: Path, val_frames: int, device: torch.device, source_balance: float = 0.0,
+             window: int = 1) -> Data:
+        windows = window > 1
+        train = load_split(root, "train", windows)
+        val = load_split(root, "val", windows)
         n = val["pose"].shape[0]
         idx = torch.linspace(0, n - 1, min(n, val_frames)).round().long()
-        val = {k: v[idx] for k, v in val.items()}
+        val_sel = {k: v[idx] for k, v in val.items() if k not in WINDOW_KEYS}
+        if windows:
+            val_sel.update(window_fields(val, idx, clip_starts(val["clip_id"]), window))
         weights = None
         if source_balance > 0:
             weights = source_weights(frame_sources(root, "train"), source_balance)
-        return Data({k: v.to(device) for k, v in train.items()}, {k: v.to(device) for k, v in val.items()},
-                    weights)
+        starts = clip_starts(train["clip_id"]) if windows else None
+        return Data({k: v.to(device) for k, v in train.items()},
+                    {k: v.to(device) for k, v in val_sel.items()}, weights, window, starts)
 
     def batch(self, size: int, g: torch.Generator) -> dict[str, Tensor]:
         n = self.train["pose"].shape[0]
@@ -162,7 +192,32 @@ class Data:
         else:
             idx = torch.multinomial(self.weights, size, replacement=True, generator=g)
         idx = idx.to(self.train["pose"].device)
-        return {k: v[idx] for k, v in self.train.items()}
+        out = {k: v[idx] for k, v in self.train.items() if k not in WINDOW_KEYS}
+        if self.starts is not None:
+            out.update(window_fields(self.train, idx, self.starts, self.window))
+        return out
+
+
+WINDOW_KEYS = ("clip_id", "frame", "yaw", "origin")
+
+
+def window_fields(split: dict[str, Tensor], rows: Tensor, starts: Tensor, window: int) -> dict[str, Tensor]:
+    """The per-slot fields of the windows ending at `rows`, each frame in its own canonical frame."""
+    r, valid = window_rows(rows, starts.to(rows.device), window)
+    return {"win_obs": split["obs"][r], "win_pose": split["pose"][r], "win_trans": split["trans"][r],
+            "win_betas": split["betas"][r], "win_yaw": split["yaw"][r], "win_origin": split["origin"][r],
+            "win_valid": valid.to(split["obs"].dtype)}
+
+
+def batch_window(batch: dict[str, Tensor], visible_now: Tensor, tc: TemporalConfig, g: torch.Generator,
+                 simulate: bool = True) -> Window:
+    """The model's window of a batch: in the current frame's canonical frame, a hand hidden now lost at
+    a random earlier slot and, with `simulate`, slowed, dropped and cut short as a headset delivers it."""
+    t = batch["win_obs"].shape[1]
+    obs = to_current_frame(batch["win_obs"], batch["win_yaw"], batch["win_origin"])
+    visible = hide_hands(visible_now, t, tc.aug_drop_p if simulate else 0.0, g)
+    window = Window(obs, visible, batch["win_valid"])
+    return simulate_tracking(window, tc, g) if simulate else window
 
 
 # -- the trainer -------------------------------------------------------------------------------------
@@ -274,15 +329,21 @@ class Trainer:
         return True
 
     def _params(self, stage: str) -> list[torch.nn.Parameter]:
-        mod = self.model.flow if stage in ("flow", "vis_flow") else self.model.lra
-        return list(mod.parameters())
+        """The flow stages train the flow and the temporal encoder; the LRA reads the encoder frozen."""
+        if stage not in ("flow", "vis_flow"):
+            return list(self.model.lra.parameters())
+        extra = list(self.model.temporal.parameters()) if self.model.temporal is not None else []
+        return list(self.model.flow.parameters()) + extra
 
     def _run_stage(self, stage: str, budget: int | None) -> tuple[bool, int | None]:
         cfg, total = self.cfg, stage_steps(self.cfg, stage)
         if stage == "flow" and self.step == 0:
             self._fit_stats()
         flow_stage = stage in ("flow", "vis_flow")
-        for p in self.model.flow.parameters():
+        frozen_in_lra = [*self.model.flow.parameters()]
+        if self.model.temporal is not None:
+            frozen_in_lra += list(self.model.temporal.parameters())
+        for p in frozen_in_lra:
             p.requires_grad_(flow_stage)
         params = self._params(stage)
         self.opt = torch.optim.AdamW(params, lr=stage_lr(cfg, stage), weight_decay=cfg.train.weight_decay)
@@ -343,11 +404,17 @@ class Trainer:
         like the batches (mirroring makes the wrists symmetric, resampled betas widen the betas)."""
         g = torch.Generator().manual_seed(step_seed(self.seed, "flow", -1))
         n = self.data.train["pose"].shape[0]
+        if self.model.temporal is not None:
+            frames = min(frames, 8192)  # every sample carries a window of frames (and re-poses them)
         sample = self.data.batch(min(n, frames), g)
         if self.augment is not None:
             sample = self.augment(sample, g)
+        window = None
+        if self.model.temporal is not None:
+            ones = torch.ones(sample["pose"].shape[0], 2, device=self.device)
+            window = batch_window(sample, ones, self.cfg.temporal, g)
         self.model.fit_stats(sample["pose"].reshape(-1, 66), sample["obs"], sample["betas"],
-                             joint_features(sample))
+                             joint_features(sample), window)
 
     def _train_step(self, stage: str, step: int, total: int) -> dict[str, float]:
         seed = step_seed(self.seed, stage, step)
@@ -361,18 +428,19 @@ class Trainer:
         drop_p = tc.hand_drop_main_p if stage in ("flow", "lra") else tc.hand_drop_p
         vis = (hand_drop(b, drop_p, g) if drop_p > 0 else torch.ones(b, 2)).to(self.device)
         pose = batch["pose"].reshape(b, 66)
+        window = batch_window(batch, vis, self.cfg.temporal, g) if self.model.temporal is not None else None
         assert self.opt is not None
         if stage in ("flow", "vis_flow"):
             self.model.train()
-            parts, loss = self._flow_losses(batch, pose, vis, g)
+            parts, loss = self._flow_losses(batch, pose, vis, g, window)
         else:
-            self.model.flow.eval()
+            self.model.eval()
             self.model.lra.train()
             progress = step / max(1, total) if stage == "lra" else 1.0
             self.model.lra.tau = self.cfg.lra.tau_start + (self.cfg.lra.tau_end - self.cfg.lra.tau_start) * (
                 progress if stage == "lra" else 1.0
             )
-            parts, loss = self._lra_losses(batch, pose, vis, progress, g)
+            parts, loss = self._lra_losses(batch, pose, vis, progress, g, window)
         self.opt.zero_grad(set_to_none=True)
         value = float(loss.detach())
         # A batch whose loss is not finite, or many times the running mean, would throw the flow off
@@ -389,10 +457,13 @@ class Trainer:
         self.opt.step()
         return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 0.0}
 
-    def _flow_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor,
-                     g: torch.Generator) -> tuple[dict[str, Tensor], Tensor]:
+    def _temporal(self, window: Window | None) -> Tensor | None:
+        return self.model.encode_window(window) if window is not None else None
+
+    def _flow_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, g: torch.Generator,
+                     window: Window | None = None) -> tuple[dict[str, Tensor], Tensor]:
         tc = self.cfg.train
-        ctx = self.model.context(batch["obs"], batch["betas"], vis)
+        ctx = self.model.context(batch["obs"], batch["betas"], vis, self._temporal(window))
         # Dequantisation: the density is fit to poses blurred by the data's resolution, so dimensions
         # the retargeting leaves nearly constant cannot become needle-sharp.
         noisy = pose + tc.pose_noise * torch.randn(pose.shape, generator=g).to(pose.device)
@@ -406,12 +477,15 @@ class Trainer:
         return parts, loss
 
     def _lra_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, progress: float,
-                    g: torch.Generator | None) -> tuple[dict[str, Tensor], Tensor]:
+                    g: torch.Generator | None,
+                    window: Window | None = None) -> tuple[dict[str, Tensor], Tensor]:
         tc = self.cfg.train
         feats = joint_features(batch)
         visible = sample_visible(progress, tc.curriculum_ramp, vis.cpu(), g).to(self.device)
-        out = self.model.lra_forward(feats, visible, batch["betas"], vis)
-        ctx = self.model.context(batch["obs"], batch["betas"], vis)
+        with torch.no_grad():
+            temporal = self._temporal(window)
+        out = self.model.lra_forward(feats, visible, batch["betas"], vis, temporal)
+        ctx = self.model.context(batch["obs"], batch["betas"], vis, temporal)
         with torch.no_grad():
             z_star = self.model.flow(pose, ctx)[0]
         parts = {
@@ -446,19 +520,24 @@ class Trainer:
         out: dict[str, float] = {}
         settings = [("", ones)] + ([("_drop", drop)] if drop_p > 0 else [])
         for suffix, vis in settings:
-            ctx = self.model.context(v["obs"], v["betas"], vis)
+            temporal = None
+            if self.model.temporal is not None:
+                gw = torch.Generator().manual_seed(self.seed + 1)
+                win = batch_window(v, vis, self.cfg.temporal, gw, simulate=False)
+                temporal = self.model.encode_window(win)
+            ctx = self.model.context(v["obs"], v["betas"], vis, temporal)
             z_star, ld = self.model.flow(pose, ctx)
             out["nll" + suffix] = -float((standard_normal_logprob(z_star) + ld).mean()) / 66
             out["z_norm" + suffix] = float(z_star.norm(dim=-1).mean())
             modes: tuple[Mode, ...] = ("zero",)
             if stage not in ("flow", "vis_flow"):
                 modes = ("mu", "zero")
-                mu, log_sigma = self.model.latent_region(v["obs"], v["betas"], vis)
+                mu, log_sigma = self.model.latent_region(v["obs"], v["betas"], vis, temporal)
                 terms = lra_losses(self.model.flow, ctx, mu, log_sigma, pose, z_star, v["betas"], self.fk)
                 out.update({k + suffix: float(t) for k, t in terms.items()})
                 out["sigma" + suffix] = float(log_sigma.exp().mean())
             for mode in modes:
-                pred = self.model.generate(v["obs"], v["betas"], vis, mode=mode)
+                pred = self.model.generate(v["obs"], v["betas"], vis, mode=mode, temporal=temporal)
                 out[f"rot_{mode}{suffix}"] = float(rotation_distance(pred, pose))
                 if self.fk is not None:
                     mpjpe, hand = head_aligned_errors_mm(self.fk, v, pred, vis)
@@ -547,7 +626,8 @@ def main(argv: list[str] | None = None) -> int:
     device = torch.device(args.device)
     cfg = get_config(args.config, args.set)
     try:
-        data = Data.load(args.data, cfg.train.val_frames, device, cfg.train.source_balance)
+        data = Data.load(args.data, cfg.train.val_frames, device, cfg.train.source_balance,
+                         cfg.temporal.window)
     except DatasetError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import torch
 from flag_avatar.baselines import cli as baselines_cli
+from flag_avatar import train as flag_train
 from flag_avatar.baselines import train as baselines_store
 from flag_avatar.evaluate import cli
 from flag_avatar.evaluate.synthetic import (
@@ -30,6 +31,8 @@ METHODS = {
     "flag_mu_ik",
     "flag_mu_fit_latent_ik",
     "flag_mu_filtered",
+    "flag_temporal_mu",
+    "temporal_regressor",
 }
 METRICS = ("mpjpe_upper_cm", "mpjpe_full_cm", "mpjpe_full_head_aligned_cm", "hand_error_cm", "jitter")
 FAST = [
@@ -93,6 +96,13 @@ def workspace(tmp_path_factory):
         ]
     )
     assert rc == 0
+    rc = baselines_cli.main(["temporal", "--data", str(root / "data"), "--body", str(root / "body.pt"),
+                             "--out", str(root / "temporal-regressor.pt"), "--window", "6", "--max-steps", "20",
+                             "--eval-every", "10", "--hidden", "32", "--batch", "32", "--augment", "off"])
+    assert rc == 0
+    rc = flag_train.main(["--config", "tiny-temporal", "--data", str(root / "data"), "--out", str(root / "temporal"),
+                     "--fk", "simple", "--quiet", "--threads", "1", "--no-augment"])
+    assert rc == 0
     return root
 
 
@@ -132,6 +142,8 @@ def _args(root: Path, out: Path, **over: str) -> list[str]:
         "--checkpoint": root / "flag.pt",
         "--ablation-checkpoint": root / "ablation.pt",
         "--baselines": root / "baselines.pt",
+        "--temporal-checkpoint": root / "temporal" / "model.pt",
+        "--temporal-regressor": root / "temporal-regressor.pt",
         "--data": root / "data",
         "--body": root / "body.pt",
         "--out-md": out / "results.md",
@@ -198,6 +210,12 @@ def test_missing_pieces_are_explained_not_invented(workspace, tmp_path):
     assert "mpjpe_full_cm" not in res["methods"]["flag_no_intermediate_supervision"]
     assert "mlp" not in res["latent"]["choices"]
     assert "not evaluated" in (tmp_path / "results.md").read_text()
+    argv = _args(workspace, tmp_path, **{"--temporal-checkpoint": tmp_path / "none.pt",
+                                         "--temporal-regressor": tmp_path / "none.pt"})
+    assert cli.main(argv) == 0
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert "--config temporal" in res["methods"]["flag_temporal_mu"]["missing"]
+    assert "baselines temporal" in res["methods"]["temporal_regressor"]["missing"]
 
 
 def test_without_a_checkpoint_nothing_is_written(workspace, tmp_path, capsys):
@@ -241,7 +259,7 @@ def test_baselines_from_another_train_split_are_refused(workspace, tmp_path):
     write_dataset(data, StickBody.default(), clips=6, frames=40, seed=7)
     assert cli.main(_args(workspace, tmp_path, **{"--data": data})) == 0
     res = json.loads((tmp_path / "results.json").read_text())
-    for name in ("mlp_regressor", "flag_mlp_latent"):
+    for name in ("mlp_regressor", "flag_mlp_latent", "temporal_regressor"):
         assert "different train split" in res["methods"][name]["missing"]
     assert "mpjpe_full_cm" in res["methods"]["nearest_neighbour"]
 

@@ -140,3 +140,28 @@ def test_cosine():
     assert mean_cosine(x, 2 * x) == pytest.approx(1.0, abs=1e-6)
     assert mean_cosine(x, -x) == pytest.approx(-1.0, abs=1e-6)
     assert mean_cosine(torch.zeros(10, 66), x) is None
+
+
+def _walk(frames: int, foot_speed: float, foot_height: float) -> torch.Tensor:
+    """(F,22,3) joints: everything still except the foot joints, moving along x at foot_speed m/s."""
+    j = torch.zeros(frames, 22, 3)
+    t = torch.arange(frames, dtype=torch.float32) / 30.0
+    for k in M.FOOT_JOINTS:
+        j[:, k, 0] = foot_speed * t
+        j[:, k, 1] = foot_height
+    return j
+
+
+def test_foot_skating_is_the_predicted_foot_speed_while_the_true_foot_stands():
+    clip, frame = np.zeros(10, dtype=np.int64), np.arange(10)
+    gt = _walk(10, 0.0, 0.02)
+    assert M.foot_skating(_walk(10, 0.5, 0.1), gt, clip, frame) == pytest.approx(50.0, rel=1e-4)
+    assert M.foot_skating(gt, gt, clip, frame) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_foot_skating_ignores_swinging_feet_and_pairs_across_clips():
+    clip, frame = np.zeros(10, dtype=np.int64), np.arange(10)
+    # A true foot moving at 1 m/s is in the air (not in contact): nothing to score.
+    assert math.isnan(M.foot_skating(_walk(10, 0.5, 0.1), _walk(10, 1.0, 0.02), clip, frame))
+    # Two one-frame clips: no consecutive pair at all.
+    assert math.isnan(M.foot_skating(_walk(2, 0.5, 0.0), _walk(2, 0.0, 0.0), np.array([0, 1]), np.array([0, 0])))

@@ -1,5 +1,6 @@
 """`python -m flag_avatar.baselines train`: fit the MLP regressor (and, given a FLAG checkpoint, the MLP
-latent regressor) on the train split and write export/weights/baselines.pt."""
+latent regressor) on the train split and write export/weights/baselines.pt. `... temporal`: the temporal
+regressor (export/weights/temporal-regressor.pt)."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from flag_avatar.baselines import temporal
 from flag_avatar.baselines.train import Baselines, Budget, load, save, train_latent, train_regressor
 from flag_avatar.evaluate.data import load_split
 from flag_avatar.evaluate.flag import load_flag, sha256_file
@@ -57,11 +59,14 @@ def parser() -> argparse.ArgumentParser:
     # One thread by default: small-batch training on a CPU shared with other jobs runs several times
     # faster single-threaded (worker threads otherwise wait on each other at every op).
     t.add_argument("--threads", type=int, default=1, help="torch CPU threads (0: torch's default)")
+    temporal.add_parser(sub)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    if args.command == "temporal":
+        return temporal.main(args)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     train = load_split(args.data, args.split)

@@ -18,16 +18,18 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
 from flag_avatar.baselines.nearest import NearestNeighbour
-from flag_avatar.evaluate import analyses, hands, methods, report
+from flag_avatar.evaluate import analyses, hands, methods, report, temporal
 from flag_avatar.evaluate.data import Split, load_split, select_frames
 from flag_avatar.evaluate.flag import FlagModel, ablation_method, load_flag, sha256_file, training_record
 from flag_avatar.evaluate.kinematics import Kinematics, load_body, root_relative
 from flag_avatar.evaluate.methods import METHOD_ORDER, Prediction
-from flag_avatar.evaluate.metrics import jitter, mpjpe
+from flag_avatar.evaluate.metrics import foot_skating, jitter, mpjpe
 from flag_avatar.evaluate.optimise import FitConfig, optimisation_analysis
 from flag_avatar.hands.latent_fit import LatentFitConfig
+from flag_avatar.model.flag import FlagModel as TemporalFlag
 from flag_avatar.paths import ROOT, display
 
 
@@ -55,6 +57,12 @@ def parser() -> argparse.ArgumentParser:
         help="FLAG trained the other way round on intermediate supervision than the shipped model (Table 2)",
     )
     p.add_argument("--baselines", type=Path, default=ROOT / "export" / "weights" / "baselines.pt")
+    p.add_argument("--temporal-checkpoint", type=Path,
+                   default=ROOT / "export" / "weights" / "flag-temporal.pt",
+                   help="temporal FLAG (flag_temporal_mu)")
+    p.add_argument("--temporal-regressor", type=Path,
+                   default=ROOT / "export" / "weights" / "temporal-regressor.pt",
+                   help="the temporal baseline (temporal_regressor)")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="test")
     p.add_argument("--train-split", default="train", help="split the nearest neighbour searches")
@@ -137,6 +145,12 @@ def _training_records(
         out["flag_mu"] = out["flag_zero"] = record(flag["steps"], flag["seconds"])
     if args.ablation_checkpoint.is_file() and (abl := training_record(args.ablation_checkpoint)) is not None:
         out[ablation_method(args.ablation_checkpoint)] = record(abl["steps"], abl["seconds"])
+    if args.temporal_checkpoint.is_file() and (tf := training_record(args.temporal_checkpoint)) is not None:
+        out["flag_temporal_mu"] = record(tf["steps"], tf["seconds"])
+    if args.temporal_regressor.is_file():
+        treg = temporal_store.load(args.temporal_regressor)[1].get("regressor", {})
+        out["temporal_regressor"] = record(treg.get("steps"), treg.get("seconds"),
+                                           selected_step=treg.get("selected_step"))
     if baselines is not None:
         reg = baselines.meta.get("regressor", {})
         if "steps" in reg:
@@ -148,6 +162,36 @@ def _training_records(
             seconds = _sum(flag["seconds"], lat.get("seconds"))
             out["flag_mlp_latent"] = record(flag["steps"] + lat["steps"], seconds)
     return out
+
+
+def _temporal_predictions(args: argparse.Namespace, full: Split, split: Split, indices: np.ndarray,
+                          train_sha: str, why: dict[str, str]) -> dict[str, Prediction]:
+    """Temporal FLAG and the temporal regressor, each frame's window from the whole split."""
+    preds: dict[str, Prediction] = {}
+    if args.temporal_checkpoint.is_file():
+        preds["flag_temporal_mu"] = temporal.predict_flag_temporal(
+            TemporalFlag.load(args.temporal_checkpoint), full, split, indices)
+    else:
+        why["flag_temporal_mu"] = (f"no checkpoint at {display(args.temporal_checkpoint)}; train one with "
+                                   "`python -m flag_avatar.train --config temporal`")
+    if not args.temporal_regressor.is_file():
+        why["temporal_regressor"] = (f"no weights at {display(args.temporal_regressor)}; run "
+                                     "`python -m flag_avatar.baselines temporal`")
+        return preds
+    model, meta = temporal_store.load(args.temporal_regressor)
+    if meta.get("train_sha256") != train_sha:
+        why["temporal_regressor"] = (f"{display(args.temporal_regressor)} was trained on a different train "
+                                     "split (sha256 mismatch); retrain it")
+        return preds
+    preds["temporal_regressor"] = temporal.predict_temporal_regressor(model, full, split, indices)
+    return preds
+
+
+def _temporal_artifacts(args: argparse.Namespace) -> dict[str, str | None]:
+    flag, reg = args.temporal_checkpoint, args.temporal_regressor
+    return {"temporal_checkpoint": display(flag) if flag.is_file() else None,
+            "temporal_sha256": sha256_file(flag) if flag.is_file() else None,
+            "temporal_regressor": display(reg) if reg.is_file() else None}
 
 
 def _sum(*xs: Any) -> float | None:
@@ -200,6 +244,8 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         preds["mlp_regressor"] = methods.predict_regressor(baselines.regressor, split)
     preds["nearest_neighbour"] = methods.predict_nearest(NearestNeighbour(train.obs, train.pose), split)
     preds["analytic_ik"] = methods.predict_ik(body, split)
+    train_sha = sha256_file(train.path)
+    preds.update(_temporal_predictions(args, full_split, split, selection.indices, train_sha, why))
     stage("baselines", t0)
     t0 = time.perf_counter()
     flag_mu = preds["flag_mu"].pose
@@ -273,6 +319,8 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         "ground_truth": {
             "jitter": jitter(split.to_world(split.joints), split.clip_id, split.frame),
             "jitter_frame": "world" if split.yaw is not None else "canonical",
+            "foot_skating_cm_s": foot_skating(split.to_world(split.joints), split.to_world(split.joints),
+                                              split.clip_id, split.frame),
             "fk_consistency_mm": consistency_mm,
         },
         "artifacts": {
@@ -281,6 +329,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
             "ablation_sha256": sha256_file(args.ablation_checkpoint) if ablation is not None else None,
             "baselines": display(args.baselines) if baselines is not None else None,
             "baselines_meta": None if baselines is None else baselines.meta,
+            **_temporal_artifacts(args),
             "body": display(args.body),
             "body_sha256": sha256_file(args.body),
             "data": f"{args.split}.npz (nearest neighbour over {args.train_split}.npz, {len(train)} frames)",

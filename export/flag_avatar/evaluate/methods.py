@@ -31,6 +31,8 @@ METHOD_ORDER = (
     "flag_mu_ik",
     "flag_mu_fit_latent_ik",
     "flag_mu_filtered",
+    "flag_temporal_mu",
+    "temporal_regressor",
 )
 DESCRIPTIONS = {
     "flag_mu": "FLAG, z = mu_H from the latent region approximator",
@@ -45,6 +47,8 @@ DESCRIPTIONS = {
     "flag_mu_ik": "FLAG mu_H, then the library's two-bone arm IK onto the hands",
     "flag_mu_fit_latent_ik": "FLAG with the latent fit, then the arm IK",
     "flag_mu_filtered": "FLAG mu_H through the library's One Euro filter over local rotations, per clip",
+    "flag_temporal_mu": "temporal FLAG (condition: the last second of tracking, causal), z = mu_H",
+    "temporal_regressor": "MLP regressor reading the same window through the same causal encoder",
 }
 
 
@@ -116,6 +120,8 @@ def score(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = Non
         "mpjpe_lower_cm": 100 * float(M.mpjpe_root_relative(pred, gt, LOWER_BODY).mean()),
         "hand_error_cm": 100 * float(hands.mean()),
         "jitter": M.jitter(split.to_world(aligned), split.clip_id, split.frame),
+        "foot_skating_cm_s": M.foot_skating(split.to_world(aligned), split.to_world(gt), split.clip_id,
+                                            split.frame),
         "per_joint_cm": [
             round(100 * float(v), 3) for v in M.joint_errors(pred - pred[:, :1], gt - gt[:, :1]).mean(0)
         ],

@@ -357,11 +357,11 @@ def discussion(results: dict) -> list[str]:
     return lines
 
 
-def _main_table(rows: dict[str, dict], gt_jitter: Any) -> list[str]:
+def _main_table(rows: dict[str, dict], gt: dict) -> list[str]:
     L = [
         "| method | upper MPJPE | full MPJPE | full MPJPE, head-aligned | lower MPJPE | hand error | jitter "
-        "| ms/frame | train steps | train min |",
-        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+        "| foot skating | ms/frame | train steps | train min |",
+        "| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
     ]
     for m in METHOD_ORDER:
         r = rows.get(m, {"missing": ""})
@@ -371,10 +371,11 @@ def _main_table(rows: dict[str, dict], gt_jitter: Any) -> list[str]:
         L.append(
             f"| `{m}` | {_fmt(r['mpjpe_upper_cm'])} | {_fmt(r['mpjpe_full_cm'])} | "
             f"{_fmt(r['mpjpe_full_head_aligned_cm'])} | {_fmt(r.get('mpjpe_lower_cm'))} | "
-            f"{_fmt(r['hand_error_cm'])} | {_fmt(r['jitter'], 1)} | {_fmt(r['ms_per_frame'], 3)} | "
-            f"{_fmt(r.get('train_steps'))} | {_fmt(minutes, 1)} |"
+            f"{_fmt(r['hand_error_cm'])} | {_fmt(r['jitter'], 1)} | {_fmt(r.get('foot_skating_cm_s'), 1)} | "
+            f"{_fmt(r['ms_per_frame'], 3)} | {_fmt(r.get('train_steps'))} | {_fmt(minutes, 1)} |"
         )
-    L.append(f"| ground truth | 0 | 0 | 0 | 0 | 0 | {_fmt(gt_jitter, 1)} | | | |")
+    L.append(f"| ground truth | 0 | 0 | 0 | 0 | 0 | {_fmt(gt['jitter'], 1)} | "
+             f"{_fmt(gt.get('foot_skating_cm_s'), 1)} | | | |")
     return L
 
 
@@ -386,7 +387,7 @@ def companion_section(companion: dict, title: str, source: str) -> list[str]:
         f"From `{source}` (same evaluation, {companion['frames']} frames of its own {companion['split']} "
         f"split; model `{companion['artifacts']['checkpoint']}`).",
         "",
-        *_main_table(companion["methods"], companion["ground_truth"]["jitter"]),
+        *_main_table(companion["methods"], companion["ground_truth"]),
         "",
     ]
 
@@ -428,10 +429,17 @@ def write_markdown(path: Path, results: dict, images: dict[str, Path],
             if results["ground_truth"].get("jitter_frame") == "world"
             else "Positions are in the per-frame canonical frame (the split has no yaw/origin to undo it)."
         ),
+        "- **Foot skating (cm/s)**: mean horizontal speed of the head-aligned predicted ankles and toes, in "
+        "the world frame, over the consecutive frame pairs where the true joint is on the ground (slower "
+        "than 0.1 m/s horizontally and within 5 cm of its lowest height in the clip). The ground truth's "
+        "own residual speed under that rule is its row.",
+        "- **Temporal methods** read each frame's window from the frames before it in its clip (the "
+        "whole split, as a stream delivers them; frames after it never), so they see the same history "
+        "whether or not the frame's neighbours are in the evaluated selection.",
         "",
         "## Main table",
         "",
-        *_main_table(rows, results["ground_truth"]["jitter"]),
+        *_main_table(rows, results["ground_truth"]),
     ]
     L += ["", "Methods:", ""]
     listed = [m for m in METHOD_ORDER if m in rows]

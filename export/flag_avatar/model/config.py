@@ -51,6 +51,22 @@ class LRAConfig:
 
 
 @dataclass
+class TemporalConfig:
+    # T: the condition sees the observations of the last `window` frames at `rate` Hz, frame t's
+    # included and nothing after it. 1 is the per-frame model (no temporal encoder).
+    window: int = 1
+    rate: float = 30.0
+    hidden: int = 64  # causal convolution width
+    features: int = 32  # the encoder's output, appended to the flow's condition and fed to the LRA
+    kernel: int = 3  # dilations double until the receptive field covers the window
+    # Training windows as a headset delivers them: a share of them from trackers at 15 or 10 Hz,
+    # slots dropped at random, history cut short as after a reset (all filled like the library does).
+    aug_rate_p: float = 0.3
+    aug_drop_p: float = 0.05
+    aug_cold_p: float = 0.05
+
+
+@dataclass
 class TrainConfig:
     batch: int = 256
     flow_steps: int = 8000
@@ -99,6 +115,7 @@ class Config:
     flow: FlowConfig = field(default_factory=FlowConfig)
     lra: LRAConfig = field(default_factory=LRAConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
+    temporal: TemporalConfig = field(default_factory=TemporalConfig)
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -150,8 +167,19 @@ def nll_only() -> Config:
     return Config(name="nll-only", train=TrainConfig(w_nll=1.0, w_mode=0.0, pose_noise=0.0))
 
 
+def temporal() -> Config:
+    """The shipped model conditioned on a window of the last second of tracking (30 frames)."""
+    return Config(name="temporal", temporal=TemporalConfig(window=30))
+
+
+def tiny_temporal() -> Config:
+    cfg = tiny()
+    return Config(name="tiny-temporal", flow=cfg.flow, lra=cfg.lra, train=cfg.train,
+                  temporal=TemporalConfig(window=6, hidden=16, features=8))
+
+
 CONFIGS = {"shipped": shipped, "shipped-intermediate": shipped_intermediate, "nll-only": nll_only,
-           "tiny": tiny}
+           "temporal": temporal, "tiny": tiny, "tiny-temporal": tiny_temporal}
 
 
 def get_config(name: str, overrides: list[str] | tuple[str, ...] = ()) -> Config:
@@ -163,8 +191,9 @@ def get_config(name: str, overrides: list[str] | tuple[str, ...] = ()) -> Config
     for item in overrides:
         key, sep, raw = item.partition("=")
         section, _, fname = key.strip().partition(".")
-        if not sep or section not in ("flow", "lra", "train") or fname not in d[section]:
-            raise ValueError(f"--set {item!r}: expected flow|lra|train.<field>=<value> with a known field")
+        if not sep or section not in ("flow", "lra", "train", "temporal") or fname not in d[section]:
+            raise ValueError(f"--set {item!r}: expected flow|lra|train|temporal.<field>=<value> with a "
+                             "known field")
         try:
             value = ast.literal_eval(raw.strip())
         except (ValueError, SyntaxError) as exc:

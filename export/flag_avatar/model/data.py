@@ -20,14 +20,20 @@ class DatasetError(ValueError):
     """A dataset file that is missing or malformed; the message names the file and the field."""
 
 
-def load_split(root: Path, split: str) -> dict[str, Tensor]:
+# What a temporal model needs besides: where each clip starts and how each frame's canonical frame sits.
+WINDOW_FIELDS: dict[str, tuple[int, ...]] = {k: SCHEMA[k][1] for k in ("clip_id", "frame", "yaw", "origin")}
+
+
+def load_split(root: Path, split: str, windows: bool = False) -> dict[str, Tensor]:
+    """The training fields of a split as float32 tensors (clip_id, yaw and origin too with `windows`)."""
     path = Path(root) / f"{split}.npz"
     if not path.exists():
         raise DatasetError(f"{path}: not found (build the dataset first, or pass --data)")
     out: dict[str, Tensor] = {}
     n: int | None = None
+    wanted = {**FIELDS, **WINDOW_FIELDS} if windows else FIELDS
     with np.load(path, allow_pickle=False) as z:
-        for name, shape in FIELDS.items():
+        for name, shape in wanted.items():
             if name not in z.files:
                 raise DatasetError(f"{path}: field '{name}' is missing")
             a = z[name]
@@ -37,12 +43,21 @@ def load_split(root: Path, split: str) -> dict[str, Tensor]:
                 n = a.shape[0]
             elif a.shape[0] != n:
                 raise DatasetError(f"{path}: field '{name}' has {a.shape[0]} rows, 'pose' has {n}")
+            if name in ("clip_id", "frame"):
+                out[name] = torch.from_numpy(a.astype(np.int64))
+                continue
             a = a.astype(np.float32, copy=False)
             if not np.isfinite(a).all():
                 raise DatasetError(f"{path}: field '{name}' has non-finite values")
             out[name] = torch.from_numpy(np.ascontiguousarray(a))
     if not n:
         raise DatasetError(f"{path}: no frames")
+    if windows:
+        same = out["clip_id"][1:] == out["clip_id"][:-1]
+        gaps = same & (out["frame"][1:] - out["frame"][:-1] != 1)
+        if bool(gaps.any()):
+            row = int(gaps.nonzero()[0, 0]) + 1
+            raise DatasetError(f"{path}: row {row}: frames of a clip must be consecutive for windows")
     return out
 
 

@@ -71,7 +71,7 @@ class LRAOutput:
 class LatentRegionModel(nn.Module):
     """Token encoder + heads. Inputs are already normalised; `visible` marks the unmasked joints."""
 
-    def __init__(self, cfg: LRAConfig) -> None:
+    def __init__(self, cfg: LRAConfig, temporal_dim: int = 0) -> None:
         super().__init__()
         self.cfg = cfg
         d = cfg.d_model
@@ -79,6 +79,8 @@ class LatentRegionModel(nn.Module):
         self.mask_token = nn.Parameter(torch.randn(d) * 0.02)
         self.joint_emb = nn.Parameter(torch.randn(NUM_JOINTS, d) * 0.02)
         self.beta_token = nn.Linear(BETAS_DIM, d)  # its bias doubles as the beta token's type embedding
+        # A temporal model's window features enter as one more token, pooled with the tracked joints'.
+        self.temporal_token = nn.Linear(temporal_dim, d) if temporal_dim > 0 else None
         self.blocks = nn.ModuleList([EncoderBlock(d, cfg.heads, cfg.ff) for _ in range(cfg.layers)])
         self.norm = nn.LayerNorm(d)
         self.mjp = nn.Linear(d, JOINT_FEAT_DIM)  # MaskedJointPredictor (Eq. 6)
@@ -98,9 +100,15 @@ class LatentRegionModel(nn.Module):
         self.register_buffer("select", _selection_matrix())
         self.register_buffer("pool_idx", torch.tensor(OBS_JOINTS))
 
-    def encode(self, feats: Tensor, visible: Tensor, betas_n: Tensor) -> Tensor:
+    def encode(self, feats: Tensor, visible: Tensor, betas_n: Tensor,
+               temporal: Tensor | None = None) -> Tensor:
         tok = torch.where(visible.unsqueeze(-1), self.embed(feats), self.mask_token) + self.joint_emb
-        x = torch.cat([tok, self.beta_token(betas_n).unsqueeze(1)], dim=1)
+        extra = [self.beta_token(betas_n).unsqueeze(1)]
+        if self.temporal_token is not None:
+            if temporal is None:
+                raise ValueError("temporal: this LRA reads window features (FlagModel.encode_window)")
+            extra.append(self.temporal_token(temporal).unsqueeze(1))
+        x = torch.cat([tok, *extra], dim=1)
         for blk in self.blocks:
             x = blk(x)
         return self.norm(x)
@@ -110,13 +118,17 @@ class LatentRegionModel(nn.Module):
             return F.gumbel_softmax(logits, tau=self.tau, hard=False, dim=-1)
         return torch.softmax(logits / self.cfg.tau_end, dim=-1)
 
-    def _trunk(self, feats: Tensor, visible: Tensor, betas_n: Tensor,
-               hand_visible: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        h = self.encode(feats, visible, betas_n)
+    def _trunk(self, feats: Tensor, visible: Tensor, betas_n: Tensor, hand_visible: Tensor,
+               temporal: Tensor | None = None) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        h = self.encode(feats, visible, betas_n, temporal)
         joints_h = h[:, :NUM_JOINTS]
         # Pool over the head and hand outputs; a hidden hand's token does not count.
         w = torch.cat([torch.ones_like(hand_visible[:, :1]), (hand_visible > 0.5).to(h.dtype)], dim=1)
-        pooled = (joints_h.index_select(1, self.pool_idx) * w.unsqueeze(-1)).sum(1) / w.sum(1, keepdim=True)
+        total = (joints_h.index_select(1, self.pool_idx) * w.unsqueeze(-1)).sum(1)
+        count = w.sum(1, keepdim=True)
+        if self.temporal_token is not None:
+            total, count = total + h[:, NUM_JOINTS + 1], count + 1.0
+        pooled = total / count
         logits = self.to_latent(pooled).reshape(-1, self.cfg.groups, self.cfg.categories)
         q = self.latent(logits).flatten(1)
         return joints_h, pooled, logits, q
@@ -127,8 +139,9 @@ class LatentRegionModel(nn.Module):
         lo, hi = self.cfg.log_sigma_min, self.cfg.log_sigma_max
         return mu, lo + (hi - lo) * torch.sigmoid(raw)
 
-    def forward(self, feats: Tensor, visible: Tensor, betas_n: Tensor, hand_visible: Tensor) -> LRAOutput:
-        joints_h, pooled, logits, q = self._trunk(feats, visible, betas_n, hand_visible)
+    def forward(self, feats: Tensor, visible: Tensor, betas_n: Tensor, hand_visible: Tensor,
+                temporal: Tensor | None = None) -> LRAOutput:
+        joints_h, pooled, logits, q = self._trunk(feats, visible, betas_n, hand_visible, temporal)
         mu, log_sigma = self._region(pooled, q)
         return LRAOutput(
             joint_pred=self.mjp(joints_h),
@@ -138,10 +151,10 @@ class LatentRegionModel(nn.Module):
             log_sigma=log_sigma,
         )
 
-    def region_only(self, feats: Tensor, visible: Tensor, betas_n: Tensor,
-                    hand_visible: Tensor) -> tuple[Tensor, Tensor]:
+    def region_only(self, feats: Tensor, visible: Tensor, betas_n: Tensor, hand_visible: Tensor,
+                    temporal: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """(mu, log_sigma) without the auxiliary training heads: the deployed graph."""
-        _, pooled, _, q = self._trunk(feats, visible, betas_n, hand_visible)
+        _, pooled, _, q = self._trunk(feats, visible, betas_n, hand_visible, temporal)
         return self._region(pooled, q)
 
     def observation_tokens(self, obs_feats: Tensor, row_visible: Tensor) -> tuple[Tensor, Tensor]:

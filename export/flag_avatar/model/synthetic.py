@@ -33,11 +33,14 @@ def synthetic_arrays(n: int, seed: int = 0) -> dict[str, Tensor]:
     joints = joints + trans.unsqueeze(1)
     rot6d = R.matrix_to_rot6d(rots)
     clip = torch.arange(n, dtype=torch.int32) // 50
+    # The canonical frame wanders like a walking person's: heading and floor point drift frame by frame.
+    yaw = torch.cumsum(0.05 * torch.randn(n, generator=g), 0)
+    origin = torch.cumsum(0.02 * torch.randn(n, 3, generator=g), 0) * torch.tensor([1.0, 0.0, 1.0])
     return {
         "pose": pose.float(), "trans": trans.float(), "betas": betas.float(),
         "obs": observation_from_joints(rot6d, joints).float(), "joints": joints.float(),
         "joint_rot6d": rot6d.float(), "clip_id": clip, "frame": torch.arange(n, dtype=torch.int32) % 50,
-        "source": torch.zeros(n, dtype=torch.int8),
+        "source": torch.zeros(n, dtype=torch.int8), "yaw": yaw.float(), "origin": origin.float(),
     }
 
 
