@@ -23,10 +23,12 @@ import {
   renderMarkdown,
   type Unavailable,
   withColdAndSoak,
+  withTemporalSolve,
 } from './src/report.js';
 import type { SoakResult } from './src/soak.js';
 import type { WebGpuProbe } from './src/webgpu.js';
-import type { BenchInputs, WorkloadConfig, WorkloadResult } from './src/workload.js';
+import type { Summary } from './src/stats.js';
+import type { BenchInputs, TemporalWorkloadConfig, WorkloadConfig, WorkloadResult } from './src/workload.js';
 
 const MODEL_FILES = ['lra.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'manifest.json'];
 
@@ -144,6 +146,26 @@ async function benchPage(browser: Browser, url: string, cfg: WorkloadConfig, tim
   }
 }
 
+/** The temporal solve measurement alone, on the bench page (`--only temporal`). */
+async function benchTemporal(browser: Browser, url: string, cfg: TemporalWorkloadConfig, timeoutMs: number): Promise<Summary> {
+  const context = await browser.newContext();
+  const page = await context.newPage();
+  const errors: string[] = [];
+  page.on('pageerror', (e) => errors.push(e.message));
+  try {
+    await page.goto(`${url}index.html`, { waitUntil: 'load' });
+    await page.waitForFunction(() => window.flagBench !== undefined, undefined, { timeout: 30_000 });
+    return await Promise.race([
+      page.evaluate((c) => (window.flagBench as BenchPageApi).temporal(c), cfg),
+      new Promise<never>((_, fail) => setTimeout(() => fail(new BenchError(`temporal run timed out after ${timeoutMs / 1000} s`)), timeoutMs)),
+    ]);
+  } catch (e) {
+    throw new BenchError(`${errorText(e)}${errors.length ? ` (page errors: ${errors.join('; ')})` : ''}`);
+  } finally {
+    await context.close();
+  }
+}
+
 async function probeGpu(browser: Browser, url: string): Promise<WebGpuProbe> {
   const context = await browser.newContext();
   try {
@@ -232,7 +254,7 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
       'out-dir': { type: 'string' },
       // Re-render bench.md/bench.json from the last run's .cache/bench/raw.json without measuring.
       'render-only': { type: 'boolean', default: false },
-      // Measure only these (comma-separated: cold, soak) and update them in the existing bench.json.
+      // Measure only these (comma-separated: cold, soak, temporal) and update them in the existing bench.json.
       only: { type: 'string' },
     },
   });
@@ -265,6 +287,7 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
     return 0;
   }
   const models = join(root, 'public', 'models');
+  const temporalSet = existsSync(join(models, 'temporal', 'manifest.json'));
   const soakSize = quick ? { node: [2000, 1000], chromium: [2000, 1000] } : { node: [100_000, 10_000], chromium: [20_000, 10_000] };
   const nodeSoak = async (): Promise<SoakResult | Unavailable> => {
     step('soak-node', `node soak (${soakSize.node[0]} solves, ${soakSize.node[1]} hostile frames)`);
@@ -295,7 +318,7 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
   };
   if (values.only !== undefined) {
     const parts = new Set(values.only.split(','));
-    for (const part of parts) if (part !== 'cold' && part !== 'soak') throw new BenchError(`--only: unknown step '${part}' (cold, soak)`);
+    for (const part of parts) if (part !== 'cold' && part !== 'soak' && part !== 'temporal') throw new BenchError(`--only: unknown step '${part}' (cold, soak, temporal)`);
     const previousPath = join(outDir, 'bench.json');
     if (!existsSync(previousPath)) throw new BenchError(`--only: no ${previousPath} to update; run the whole bench first`);
     const previous = JSON.parse(readFileSync(previousPath, 'utf8')) as BenchSummary;
@@ -320,10 +343,38 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
         await server.close();
       }
     }
-    const summary = withColdAndSoak(previous, { cold, soak }, new Date().toISOString());
+    let temporal: Summary | Unavailable | undefined;
+    if (parts.has('temporal')) {
+      // The frames the last full run timed on (bench/native.py wrote them): the same inputs as `solve`.
+      const inputsPath = join(ctx.cache, 'inputs.json');
+      if (!existsSync(inputsPath)) throw new BenchError(`--only temporal: no ${inputsPath} (bench/native.py writes it); run the whole bench first`);
+      if (!existsSync(join(models, 'temporal', 'manifest.json'))) throw new BenchError('--only temporal: public/models/temporal/ has no manifest.json');
+      const inputs = JSON.parse(readFileSync(inputsPath, 'utf8')) as BenchInputs;
+      mkdirSync(ctx.cache, { recursive: true });
+      await build({ configFile: join(root, 'bench', 'vite.config.ts'), logLevel: 'warn' });
+      const { server, url } = await startPreview(ctx);
+      const browser = await launchChromium();
+      const t = ctx.timing;
+      step('chromium-wasm-1t-temporal', 'chromium WASM 1 thread, temporal solve');
+      try {
+        // A fresh page: warm up for as long as the full run settles, so V8 has tiered the WASM up.
+        const cfg = { modelBaseUrl: `${url}models/temporal/`, numThreads: 1, executionProviders: ['wasm'], warmup: t.warmup, warmupMs: Math.max(t.warmupMs, t.settleMs), iterations: t.iterations, inputs };
+        temporal = await benchTemporal(browser, url, cfg, quick ? 120_000 : 300_000);
+        log(`temporal solve, chromium-wasm-1t: median ${temporal.median.toFixed(3)} ms, p95 ${temporal.p95.toFixed(3)} ms (${temporal.n} calls)`);
+      } catch (e) {
+        temporal = unavailable(`the temporal solve run failed: ${errorText(e)}`);
+        log(temporal.reason);
+      } finally {
+        await browser.close();
+        await server.close();
+      }
+    }
+    let summary = parts.has('cold') || parts.has('soak') ? withColdAndSoak(previous, { cold, soak }, new Date().toISOString()) : previous;
+    if (temporal) summary = withTemporalSolve(summary, temporal, new Date().toISOString());
     writeAtomic(previousPath, `${JSON.stringify(summary, null, 1)}\n`);
     writeAtomic(join(outDir, 'bench.md'), renderMarkdown(summary));
     log(`updated ${[...parts].join(' and ')} in ${previousPath} and bench.md`);
+    if (temporal && (temporal as Unavailable).available === false) return 1;
     return 0;
   }
   for (const f of MODEL_FILES) if (!existsSync(join(models, f))) throw new BenchError(`public/models/${f} is missing: export the models first`);
@@ -388,7 +439,9 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
     let software: (WorkloadResult | Unavailable) & { adapter?: string };
     try {
       const variantBaseUrl = existsSync(join(ctx.cache, 'web', 'variants', 'int8', 'lra.onnx')) ? `${url}variants/int8/` : undefined;
-      chromium1t = await attempt('chromium-wasm-1t', 'WASM 1 thread', { ...base, numThreads: 1, executionProviders: ['wasm'], variantBaseUrl });
+      // chromium-wasm-1t also times a streamed solve of the temporal model set, where it ships.
+      const temporalModelBaseUrl = temporalSet ? `${url}models/temporal/` : undefined;
+      chromium1t = await attempt('chromium-wasm-1t', 'WASM 1 thread', { ...base, numThreads: 1, executionProviders: ['wasm'], variantBaseUrl, temporalModelBaseUrl });
       chromiumMt = await attempt('chromium-wasm-mt', `WASM ${mtThreads} threads`, { ...base, numThreads: mtThreads, executionProviders: ['wasm'] });
       // Same run on a page bundling onnxruntime-web/wasm instead of the default (WebGPU-capable) bundle.
       const wasmOnlyRun = await attempt('chromium-wasm-1t-ort-wasm-build', 'WASM 1 thread, onnxruntime-web/wasm build', { ...base, modelBaseUrl: `${wasmOnly.url}models/`, numThreads: 1, executionProviders: ['wasm'] });

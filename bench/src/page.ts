@@ -1,10 +1,13 @@
 // Browser side of `npm run bench`: the driver calls window.flagBench.* through playwright.
 import { runSoak, type SoakResult } from './soak.js';
 import { probeWebGpu, type WebGpuProbe } from './webgpu.js';
-import { runWorkload, type WorkloadConfig, type WorkloadResult } from './workload.js';
+import type { Summary } from './stats.js';
+import { runTemporalSolve, runWorkload, type TemporalWorkloadConfig, type WorkloadConfig, type WorkloadResult } from './workload.js';
 
 export interface BenchPageApi {
   run(cfg: WorkloadConfig): Promise<WorkloadResult>;
+  /** The temporal solve measurement alone (`--only temporal`). */
+  temporal(cfg: TemporalWorkloadConfig): Promise<Summary>;
   probeWebGpu(): Promise<WebGpuProbe>;
   soak(cfg: { modelBaseUrl: string; solves: number; hostile: number }): Promise<SoakResult>;
 }
@@ -25,6 +28,7 @@ async function heapBytes(): Promise<number | null> {
 
 window.flagBench = {
   run: runWorkload,
+  temporal: runTemporalSolve,
   probeWebGpu,
   // One thread: this page bundles onnxruntime-web into its entry (the workload imports it directly), where
   // ORT's thread workers cannot start; threads are the consumer build's cold-load measurement.

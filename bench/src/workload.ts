@@ -48,7 +48,17 @@ export interface WorkloadConfig {
   readonly iterations: number;
   readonly sampleIterations: number;
   readonly inputs: BenchInputs;
+  /** Folder of a temporal model set (public/models/temporal/): when given, `temporalSolve` is timed too. */
+  readonly temporalModelBaseUrl?: string;
 }
+
+/** What the temporal solve measurement needs (also run on its own: `npm run bench -- --only temporal`). */
+export type TemporalWorkloadConfig = Pick<WorkloadConfig, 'numThreads' | 'executionProviders' | 'warmup' | 'warmupMs' | 'iterations' | 'inputs'> & {
+  readonly modelBaseUrl: string;
+};
+
+/** The tracking rate of the temporal measurement's timestamps, Hz (the shipped temporal model's rate). */
+export const TEMPORAL_STREAM_HZ = 30;
 
 export type OpName = 'lra' | 'generate' | 'normalize' | 'fk' | 'models' | 'models_fk';
 export type OptionName = 'fit_latent' | 'fit_ik' | 'fit_latent_ik' | 'smooth';
@@ -85,6 +95,12 @@ export interface WorkloadResult {
   /** pose decoded from mu for frame 0 by the direct sessions (66), to compare across runtimes. */
   readonly pose0: number[];
   readonly variant?: { profile: Record<OpName, Summary>; pose0: number[] };
+  /**
+   * FlagAvatar.solve() with a temporal model set, latent = mean: the consecutive input frames streamed
+   * with timestamps at TEMPORAL_STREAM_HZ, so each call builds the window from the avatar's history and
+   * runs temporal.onnx once before LRA and flow.
+   */
+  readonly temporalSolve?: Summary;
 }
 
 /** A tracking frame in the body convention (orientations are the joints' frames) from an observation row set. */
@@ -265,6 +281,7 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   }
   const skinning = await skinningBench(avatar, frames, betasOf(0), t);
   await avatar.dispose();
+  const temporalSolve = cfg.temporalModelBaseUrl ? await runTemporalSolve({ ...cfg, modelBaseUrl: cfg.temporalModelBaseUrl }) : undefined;
 
   const direct = await DirectModels.open(cfg.modelBaseUrl, cfg.executionProviders);
   const p = await profile(direct, cfg);
@@ -296,7 +313,35 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
     skinning,
     pose0: p.pose0,
     variant,
+    temporalSolve,
   };
+}
+
+/** Median/p95 of a streamed solve() with a temporal model set (same frames and options as `solve`). */
+export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Summary> {
+  await loadOrt();
+  ort.env.wasm.numThreads = cfg.numThreads;
+  const inp = cfg.inputs;
+  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
+  const avatar = await FlagAvatar.create({
+    modelBaseUrl: cfg.modelBaseUrl,
+    input: { convention: 'body' },
+    numThreads: cfg.numThreads,
+    executionProviders: cfg.executionProviders,
+    worker: false,
+  });
+  try {
+    if (!avatar.temporal) throw new Error(`${cfg.modelBaseUrl}: not a temporal model set (its manifest has no "temporal" entry)`);
+    let i = 0;
+    return await timeIt(async () => {
+      const f = i % inp.frames;
+      const time = (i++ * 1000) / TEMPORAL_STREAM_HZ;
+      const r = await avatar.solve(frames[f], { betas: inp.betas.slice(f * 10, f * 10 + 10), seed: 1, time });
+      if (r.status !== 'ok') throw new Error(`temporal solve ${f}: ${r.status}`);
+    }, { warmup: cfg.warmup, warmupMs: cfg.warmupMs, iterations: cfg.iterations });
+  } finally {
+    await avatar.dispose();
+  }
 }
 
 async function settleTrace(fn: () => Promise<void>, totalMs: number): Promise<SettleWindow[]> {

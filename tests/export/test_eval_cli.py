@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import torch
-from flag_avatar.baselines import cli as baselines_cli
 from flag_avatar import train as flag_train
+from flag_avatar.baselines import cli as baselines_cli
 from flag_avatar.baselines import train as baselines_store
 from flag_avatar.evaluate import cli
 from flag_avatar.evaluate.synthetic import (
@@ -97,11 +97,13 @@ def workspace(tmp_path_factory):
     )
     assert rc == 0
     rc = baselines_cli.main(["temporal", "--data", str(root / "data"), "--body", str(root / "body.pt"),
-                             "--out", str(root / "temporal-regressor.pt"), "--window", "6", "--max-steps", "20",
-                             "--eval-every", "10", "--hidden", "32", "--batch", "32", "--augment", "off"])
+                             "--out", str(root / "temporal-regressor.pt"), "--window", "6",
+                             "--max-steps", "20", "--eval-every", "10", "--hidden", "32", "--batch", "32",
+                             "--augment", "off"])
     assert rc == 0
-    rc = flag_train.main(["--config", "tiny-temporal", "--data", str(root / "data"), "--out", str(root / "temporal"),
-                     "--fk", "simple", "--quiet", "--threads", "1", "--no-augment"])
+    rc = flag_train.main(["--config", "tiny-temporal", "--data", str(root / "data"),
+                          "--out", str(root / "temporal"), "--fk", "simple", "--quiet", "--threads", "1",
+                          "--no-augment"])
     assert rc == 0
     return root
 

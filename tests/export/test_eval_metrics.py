@@ -164,4 +164,5 @@ def test_foot_skating_ignores_swinging_feet_and_pairs_across_clips():
     # A true foot moving at 1 m/s is in the air (not in contact): nothing to score.
     assert math.isnan(M.foot_skating(_walk(10, 0.5, 0.1), _walk(10, 1.0, 0.02), clip, frame))
     # Two one-frame clips: no consecutive pair at all.
-    assert math.isnan(M.foot_skating(_walk(2, 0.5, 0.0), _walk(2, 0.0, 0.0), np.array([0, 1]), np.array([0, 0])))
+    two = (np.array([0, 1]), np.array([0, 0]))
+    assert math.isnan(M.foot_skating(_walk(2, 0.5, 0.0), _walk(2, 0.0, 0.0), *two))

@@ -4,19 +4,28 @@ import { resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { expect } from 'vitest';
 import { FlagAvatar, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
+import { parseManifest } from '../../web/src/manifest.js';
 import { FlagModels, type ModelBytes, type ModelUrls } from '../../web/src/models.js';
 
 export const modelsDir = resolve(import.meta.dirname, '../../public/models');
 export const modelBaseUrl = pathToFileURL(`${modelsDir}/`);
 
+/** The temporal model set (random-init weights, the final I/O): public/models/temporal/. */
+export const temporalModelBaseUrl = new URL('temporal/', modelBaseUrl);
+
 const FILES: ModelUrls = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx' };
 
-export async function loadShippedModels(): Promise<FlagModels> {
+/** The sessions of a shipped set, opened as create() opens them ('' the default set, 'temporal/' the temporal one). */
+export async function loadShippedModels(set: '' | 'temporal/' | 'commercial/' = ''): Promise<FlagModels> {
+  const dir = resolve(modelsDir, set);
+  const base = new URL(set, modelBaseUrl);
+  const manifest = parseManifest(JSON.parse(readFileSync(resolve(dir, 'manifest.json'), 'utf8')), new URL('manifest.json', base).href);
+  const files: ModelUrls = manifest.temporal ? { ...FILES, temporal: 'temporal.onnx' } : FILES;
   const bytes = Object.fromEntries(
-    Object.entries(FILES).map(([k, f]) => [k, new Uint8Array(readFileSync(resolve(modelsDir, f)))]),
+    Object.entries(files).map(([k, f]) => [k, new Uint8Array(readFileSync(resolve(dir, f)))]),
   ) as unknown as ModelBytes;
-  const urls = Object.fromEntries(Object.entries(FILES).map(([k, f]) => [k, new URL(f, modelBaseUrl).href])) as unknown as ModelUrls;
-  return FlagModels.create(bytes, urls, { numThreads: 1 });
+  const urls = Object.fromEntries(Object.entries(files).map(([k, f]) => [k, new URL(f, base).href])) as unknown as ModelUrls;
+  return FlagModels.create(bytes, urls, { numThreads: 1 }, manifest.temporal);
 }
 
 // A person at (0.3, 0, -0.5) in a WebXR 'local-floor' space, looking down -Z, hands in front.

@@ -1,5 +1,5 @@
 import { describe, expect, it } from 'vitest';
-import { type BackendEntry, buildSummary, type ColdRun, median, steadyAfter, type NativeBackendRaw, type RawResults, renderMarkdown, TARGETS, type UnavailableEntry, withColdAndSoak } from '../../bench/src/report.js';
+import { type BackendEntry, buildSummary, type ColdRun, median, steadyAfter, type NativeBackendRaw, type RawResults, renderMarkdown, TARGETS, type UnavailableEntry, withColdAndSoak, withTemporalSolve } from '../../bench/src/report.js';
 import type { SoakResult } from '../../bench/src/soak.js';
 import type { Summary } from '../../bench/src/stats.js';
 import type { WorkloadResult } from '../../bench/src/workload.js';
@@ -142,6 +142,23 @@ describe('bench report', () => {
     expect(after.targets.filter((t) => t.target.startsWith('consumer build'))).toHaveLength(2);
     expect(after.targets.find((t) => t.target.startsWith('consumer build, empty cache: first'))).toMatchObject({ value: null, met: null });
     expect(after.targets.length).toBe(before.targets.length);
+  });
+
+  it('reports the temporal solve of chromium-wasm-1t, and replaces only it with --only temporal', () => {
+    const withTemporal = buildSummary(raw({ chromium1t: { ...workload(2.5, 0.8), temporalSolve: S(3.2, 4.1) } }));
+    expect(withTemporal.backends['chromium-wasm-1t']).toMatchObject({ temporal_solve_median_ms: 3.2, temporal_solve_p95_ms: 4.1 });
+    expect(withTemporal.backends['node-wasm-1t']).not.toHaveProperty('temporal_solve_median_ms');
+    expect(renderMarkdown(withTemporal)).toMatch(/Temporal model .*chromium-wasm-1t median 3\.200 ms, p95 4\.100 ms \(per-frame model: 2\.500 ms median\)/);
+    const before = buildSummary(raw());
+    expect(before.backends['chromium-wasm-1t']).not.toHaveProperty('temporal_solve_median_ms');
+    expect(renderMarkdown(before)).not.toContain('Temporal model');
+    const after = withTemporalSolve(before, S(3.3, 4.4), '2026-02-02T00:00:00.000Z');
+    expect(after.backends['chromium-wasm-1t']).toEqual({ ...before.backends['chromium-wasm-1t'], temporal_solve_median_ms: 3.3, temporal_solve_p95_ms: 4.4 });
+    expect({ ...after.backends, 'chromium-wasm-1t': null }).toEqual({ ...before.backends, 'chromium-wasm-1t': null });
+    expect(after.targets).toEqual(before.targets);
+    const failed = withTemporalSolve(before, { available: false, reason: 'page crashed' }, '2026-02-02T00:00:00.000Z');
+    expect(failed.backends).toEqual(before.backends);
+    expect(failed).toMatchObject({ temporal_solve_unavailable: 'page crashed' });
   });
 
   it('renders markdown with the machine, the targets, every backend and the reasons', () => {

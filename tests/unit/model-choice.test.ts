@@ -1,5 +1,5 @@
-// The two shipped model sets: the default weights and the commercial-use ones (trained without the
-// CC BY-NC data), chosen with create({ model }).
+// The shipped model sets: the default weights, the commercial-use ones (trained without the CC BY-NC
+// data) and the temporal ones, chosen with create({ model }).
 import { describe, expect, it } from 'vitest';
 import { FlagAvatar, FlagInputError, type SolvedPose, type TrackingInput } from '../../web/src/index.js';
 import { modelBaseUrl } from './avatar-helpers.js';
@@ -27,6 +27,21 @@ describe('create({ model })', () => {
     } finally {
       await def.dispose();
       await com.dispose();
+    }
+  });
+
+  it('loads the temporal set from temporal/: a window of history, reported per solve', async () => {
+    const tem = await FlagAvatar.create({ modelBaseUrl, model: 'temporal', warmup: 0 });
+    try {
+      expect(tem.temporal).not.toBeNull();
+      expect(tem.temporal?.window).toBeGreaterThan(1);
+      const first = (await tem.solve(standing, { time: 0 })) as SolvedPose;
+      const second = (await tem.solve(standing, { time: 40 })) as SolvedPose;
+      expect(first.status).toBe('ok');
+      expect(first.temporal?.validSlots).toBe(1);
+      expect(second.temporal?.validSlots).toBe(2);
+    } finally {
+      await tem.dispose();
     }
   });
 

@@ -1,7 +1,7 @@
-// What solve() does after the models, per avatar and across frames: temporal smoothing, arm IK onto the
-// trackers, the report of how far each wrist is from its tracker, and the latent state carried from
-// frame to frame (drifting sample noise, the previous fit's z). Kept apart from avatar.ts, which only
-// calls prepare() and finish().
+// What solve() does around the models, per avatar and across frames: temporal smoothing, arm IK onto the
+// trackers, the report of how far each wrist is from its tracker, and the state carried from frame to
+// frame (drifting sample noise, the previous fit's z, a temporal model's tracking history). Kept apart
+// from avatar.ts, which only calls prepare() and finish().
 import { FlagInputError } from './errors.js';
 import type { FitWarmStart } from './engine.js';
 import { LATENT_FIT_DEFAULTS, type LatentFitOptions, MAX_FIT_ITERATIONS, MAX_JACOBIAN_REUSE, RESIDUAL_ROWS } from './fit/index.js';
@@ -10,6 +10,7 @@ import { DEVICE_STRIDE, describe } from './input.js';
 import { LEFT_WRIST_JOINT, POSE_DIM, RIGHT_WRIST_JOINT, type SkeletonData } from './kinematics.js';
 import { matrixToQuaternion } from './math/rotations.js';
 import { LatentDrift, PoseSmoother, SMOOTHING_DEFAULTS, type SmoothingOptions, type SmoothingRestart } from './smoothing/index.js';
+import { allocateWindow, type HistoryRestart, type TemporalSpec, type TemporalWindow, TrackingHistory } from './temporal/index.js';
 
 /**
  * How the hands are brought onto their trackers after the model.
@@ -28,7 +29,8 @@ export interface PostSolveOptions {
   smooth?: boolean;
   /**
    * The frame's time in ms on a steady clock: `XRFrame.predictedDisplayTime` or `performance.now()`
-   * (the default). Drives smoothing and the drift of unseeded samples.
+   * (the default). Drives smoothing, the drift of unseeded samples and a temporal model's window, whose
+   * slots are resampled from these times (pass the tracking's own time, not the time of the call).
    */
   time?: number;
   /** Settings of the latent fit (`fit: 'latent'` or `'latent+ik'`); see LATENT_FIT_DEFAULTS. */
@@ -161,22 +163,45 @@ export class PostProcess {
   private readonly lastZHead = new Float64Array(3);
   private readonly warmGap: number;
   private readonly warmTeleport: number;
+  /** A temporal model's stream of tracking; null for a per-frame model, which keeps none. */
+  readonly history: TrackingHistory | null;
 
   constructor(
     private readonly skeleton: SkeletonData,
     options: PostCreateOptions,
+    temporal: TemporalSpec | null = null,
   ) {
     this.smoother = new PoseSmoother(options.smoothing ?? {});
     this.drift = new LatentDrift(options.sampleTimeConstant);
     this.warmGap = options.smoothing?.maxGap ?? SMOOTHING_DEFAULTS.maxGap;
     this.warmTeleport = options.smoothing?.teleportDistance ?? SMOOTHING_DEFAULTS.teleportDistance;
+    // Same thresholds as the filter and the warm start: a gap or a jump ends every kind of history.
+    this.history = temporal ? new TrackingHistory(temporal, { maxGap: this.warmGap, teleportDistance: this.warmTeleport }) : null;
   }
 
-  /** Restart smoothing, sample drift and the fit's warm start (a teleport, a recentre, a new user). */
+  /**
+   * Restart smoothing, sample drift, the fit's warm start and a temporal model's history (a teleport, a
+   * recentre, a new user).
+   */
   reset(): void {
     this.smoother.reset();
     this.drift.reset();
     this.lastZ = null;
+    this.history?.reset();
+  }
+
+  /**
+   * Adds a stream frame (packed, at `time` ms) to a temporal model's history and returns its window;
+   * null for a per-frame model.
+   */
+  streamWindow(frames: Float64Array, time: number): { window: TemporalWindow; restart: HistoryRestart } | null {
+    const h = this.history;
+    if (h === null) return null;
+    const restart = h.push(frames, 0, time);
+    // A fresh window per request: its buffers are transferred to the worker.
+    const window = allocateWindow(1, h.slots);
+    h.writeWindow(window, 0);
+    return { window, restart };
   }
 
   /**

@@ -26,14 +26,19 @@ import { randomSeed } from './rng.js';
 import { DEFAULT_WORKER_TIMEOUT_MS, type WorkerLike, WorkerRunner } from './worker-client.js';
 import { FlagBody, loadBody } from './avatar-body.js';
 import { type FitReport, type ParsedPost, type PostCreateOptions, PostProcess, type PostSolveOptions, readPostCreateOptions, readPostOptions } from './avatar-post.js';
+import { coldWindows, TEMPORAL_FILE, type TemporalReport, type TemporalSpec, type TemporalWindow, validSlots } from './temporal/index.js';
 
 export interface CreateOptions extends RuntimeOptions, PostCreateOptions {
-  /** Folder holding manifest.json, the three .onnx files and the body asset. Default: the models shipped in the package. */
+  /**
+   * Folder holding manifest.json, the three .onnx files and the body asset (a temporal model set adds
+   * temporal.onnx; its manifest says so). Default: the models shipped in the package.
+   */
   modelBaseUrl?: UrlLike;
   /**
    * Which trained weights: `'default'` (every training source; the weights are for non-commercial use,
-   * see the model card) or `'commercial'` (trained without the CC BY-NC data, for commercial use),
-   * which lives in the `commercial/` folder of `modelBaseUrl`. Default `'default'`.
+   * see the model card), `'commercial'` (trained without the CC BY-NC data, for commercial use), which
+   * lives in the `commercial/` folder of `modelBaseUrl`, or `'temporal'` (the default data, conditioned
+   * on the last second of the solve() stream; `temporal/`). Default `'default'`.
    */
   model?: ModelChoice;
   /** Body mesh: `'web'` (body-web.bin, light) or `'full'` (body.bin). Same skeleton and shape space. Default `'web'`. */
@@ -114,6 +119,8 @@ export interface SolvedPose extends PoseSolution {
   readonly fit: FitReport;
   /** The main body as the flow decoded it (after the latent fit, before smoothing and IK). */
   readonly decoded: PoseSolution;
+  /** A temporal model's window for this frame (how much history it had, why it restarted); null for a per-frame model. */
+  readonly temporal: TemporalReport | null;
 }
 
 /** solve()'s outcome: a pose, or `{ status: 'superseded' }` when a newer request replaced this one in the queue. */
@@ -125,11 +132,11 @@ export interface LikelihoodOptions {
   frame?: 'canonical' | 'world';
 }
 
-export type ModelChoice = 'default' | 'commercial';
+export type ModelChoice = 'default' | 'commercial' | 'temporal';
 /** Folder of each model set, relative to modelBaseUrl. */
-export const MODEL_FOLDERS: Readonly<Record<ModelChoice, string>> = { default: '', commercial: 'commercial/' };
+export const MODEL_FOLDERS: Readonly<Record<ModelChoice, string>> = { default: '', commercial: 'commercial/', temporal: 'temporal/' };
 
-export const MODEL_FILES: ModelUrls = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx' };
+export const MODEL_FILES: Required<ModelUrls> = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx', temporal: TEMPORAL_FILE };
 export const BODY_FILES = { web: 'body-web.bin', full: 'body.bin' } as const;
 /** Major body_version whose skeleton and joint frames this library assumes. */
 export const BODY_MAJOR = '1';
@@ -166,11 +173,18 @@ interface SolveJob {
   /** The packed frames, kept here: the request's own buffer is transferred to the worker. */
   frames: Float64Array;
   stream: boolean;
+  /** Per frame, for a temporal model. */
+  temporal: TemporalReport[] | null;
 }
 
 export class FlagAvatar {
   private readonly queue: LatestWinsQueue<SolveJob, SolveBatch>;
   private disposed = false;
+  /**
+   * A temporal model's window (`manifest.temporal`): it reads the last `window` frames at `rate` Hz of
+   * the solve() stream, kept per avatar. null for a per-frame model, which reads the current frame only.
+   */
+  readonly temporal: TemporalSpec | null;
 
   private constructor(
     private readonly runner: Runner,
@@ -186,6 +200,7 @@ export class FlagAvatar {
     readonly numThreads: number,
     private readonly post: PostProcess,
   ) {
+    this.temporal = manifest.temporal;
     this.queue = new LatestWinsQueue((job) => this.runner.solve(job.request));
   }
 
@@ -194,7 +209,9 @@ export class FlagAvatar {
     const postOptions = readPostCreateOptions(options);
     const defaultBetas = readBetas(options.betas, 'options.betas');
     const model = options.model ?? 'default';
-    if (model !== 'default' && model !== 'commercial') throw new FlagInputError('options.model', `expected 'default' or 'commercial', got ${describe(model)}`);
+    if (!Object.hasOwn(MODEL_FOLDERS, model)) {
+      throw new FlagInputError('options.model', `expected 'default', 'commercial' or 'temporal', got ${describe(model)}`);
+    }
     const bodyKind = options.body ?? 'web';
     if (bodyKind !== 'web' && bodyKind !== 'full') throw new FlagInputError('options.body', `expected 'web' or 'full', got ${describe(bodyKind)}`);
     const timeoutMs = options.timeoutMs ?? DEFAULT_TIMEOUT_MS;
@@ -239,19 +256,22 @@ export class FlagAvatar {
     const manifestUrl = resolveAsset(base, 'manifest.json');
     const manifest = await deadline.run('manifest', loadManifest(manifestUrl, signal));
     const verify = options.verifyIntegrity ?? true;
+    const temporalUrl = manifest.temporal ? resolveAsset(base, MODEL_FILES.temporal) : undefined;
     const urls: ModelUrls = {
       lra: resolveAsset(base, MODEL_FILES.lra),
       generate: resolveAsset(base, MODEL_FILES.generate),
       normalize: resolveAsset(base, MODEL_FILES.normalize),
+      ...(temporalUrl ? { temporal: temporalUrl } : {}),
     };
     const bodyUrl = resolveAsset(base, manifest.bodyBase + BODY_FILES[bodyKind]);
-    const [lra, generate, normalize, bodyBytes] = await deadline.run(
+    const [lra, generate, normalize, bodyBytes, temporal] = await deadline.run(
       'assets',
       Promise.all([
         fetchVerified(manifest, MODEL_FILES.lra, urls.lra, verify, signal),
         fetchVerified(manifest, MODEL_FILES.generate, urls.generate, verify, signal),
         fetchVerified(manifest, MODEL_FILES.normalize, urls.normalize, verify, signal),
         fetchVerified(manifest, BODY_FILES[bodyKind], bodyUrl, verify, signal),
+        temporalUrl ? fetchVerified(manifest, MODEL_FILES.temporal, temporalUrl, verify, signal) : Promise.resolve(undefined),
       ]),
     );
     const body = loadBody(bodyBytes, bodyUrl, bodyKind);
@@ -261,13 +281,13 @@ export class FlagAvatar {
     if (body.version !== manifest.bodyVersion) {
       throw new FlagLoadError(bodyUrl, `body version ${body.version} does not match manifest.json (${manifest.bodyVersion})`);
     }
-    const models: ModelBytes = { lra, generate, normalize };
+    const models: ModelBytes = { lra, generate, normalize, ...(temporal ? { temporal } : {}) };
     const started = await deadline.run(
       'runtime',
-      finishRuntime(worker, models, urls, runtime, body.skeleton, signal),
+      finishRuntime(worker, models, urls, runtime, body.skeleton, manifest.temporal, signal),
       (late) => late.runner.release(),
     );
-    const post = new PostProcess(body.skeleton, postOptions);
+    const post = new PostProcess(body.skeleton, postOptions, manifest.temporal);
     const avatar = new FlagAvatar(started.runner, offsets, defaultBetas, manifest, body, started.worker, started.numThreads, post);
     try {
       await deadline.run('warmup', avatar.warmUp(warmup));
@@ -281,12 +301,20 @@ export class FlagAvatar {
   /** Solves a few frames so the WASM is compiled and hot before the first real solve. */
   private async warmUp(count: number): Promise<void> {
     const job = this.prepare([WARMUP_FRAME], { seed: 0 }, '', false);
-    for (let i = 0; i < count; i++) await this.runner.solve({ ...job.request, frames: job.request.frames.slice(), betas: job.request.betas.slice() });
+    // Copies each time: a worker gets the request's buffers transferred.
+    const copy = (w: TemporalWindow | undefined) => (w ? { ...w, window: w.window.slice(), visible: w.visible.slice(), valid: w.valid.slice() } : undefined);
+    for (let i = 0; i < count; i++) {
+      await this.runner.solve({ ...job.request, frames: job.request.frames.slice(), betas: job.request.betas.slice(), window: copy(job.request.window) });
+    }
   }
 
   /**
    * Solves one frame. Latest wins: while a solve runs, a newer call replaces any waiting one, and the
    * replaced call resolves with `{ status: 'superseded' }`. Bad input rejects with FlagInputError.
+   *
+   * A stream: the avatar keeps what carries from frame to frame (smoothing, the fit's warm start, and
+   * for a temporal model the tracking history its window is resampled from, at `options.time`). A
+   * superseded frame still joins the history: it is tracking that happened.
    */
   async solve(input: TrackingInput, options: SolveOptions = {}): Promise<SolveResult> {
     this.checkAlive();
@@ -296,12 +324,27 @@ export class FlagAvatar {
     return this.finish(batch, 0, job);
   }
 
-  /** Restarts the smoothing filter and the drift of unseeded samples (after a teleport or recentre). */
-  resetSmoothing(): void {
+  /**
+   * Starts the stream afresh (after a teleport, a recentre, a new user): the smoothing filter, the drift
+   * of unseeded samples, the latent fit's warm start and a temporal model's tracking history. The next
+   * solve() is a cold start: a temporal model's window then holds that frame alone (see `temporal`).
+   * A gap longer than `smoothing.maxGap`, a head jump beyond `smoothing.teleportDistance` or time going
+   * backwards does the same on its own.
+   */
+  reset(): void {
     this.post.reset();
   }
 
-  /** Solves many frames in one model call (offline processing, tests). Not subject to latest-wins. */
+  /** The same as reset() (the name from before temporal models, when smoothing was what it restarted). */
+  resetSmoothing(): void {
+    this.reset();
+  }
+
+  /**
+   * Solves many frames in one model call (offline processing, tests). Not subject to latest-wins. The
+   * frames are independent: with a temporal model each is a cold start (its window holds that frame
+   * alone, only the current slot valid); stream them through solve() with times for their history.
+   */
   async solveBatch(inputs: readonly TrackingInput[], options: SolveOptions = {}): Promise<SolvedPose[]> {
     this.checkAlive();
     if (!Array.isArray(inputs)) throw new FlagInputError('inputs', `expected an array of frames, got ${describe(inputs)}`);
@@ -334,7 +377,9 @@ export class FlagAvatar {
     } else if (frame !== 'canonical') {
       throw new FlagInputError('options.frame', `expected 'canonical' or 'world', got ${describe(frame)}`);
     }
-    const ll = await this.runner.logLikelihood({ frames, betas: Float64Array.from(betas), poses });
+    // No history here: a temporal model scores the frame as a cold start, like solveBatch().
+    const window = this.temporal ? coldWindows(frames, 1, this.temporal.window) : undefined;
+    const ll = await this.runner.logLikelihood({ frames, betas: Float64Array.from(betas), poses, window });
     return ll[0];
   }
 
@@ -362,7 +407,7 @@ export class FlagAvatar {
     const energy = latent ? { start: batch.fitEnergy[i * 2], end: batch.fitEnergy[i * 2 + 1], jacobianAge: batch.fitJacobianAge[i] } : null;
     const fit = this.post.finish(main, job.betas, job.frames, i * FRAME_STRIDE, job.post, energy);
     const decoded: PoseSolution = { pose: r.pose, worldPose: r.worldPose, translation: r.translation, joints: r.joints, quaternions: r.quaternions };
-    return { ...r, ...main, fit, decoded };
+    return { ...r, ...main, fit, decoded, temporal: job.temporal?.[i] ?? null };
   }
 
   private prepare(inputs: readonly TrackingInput[], options: SolveOptions, prefix: string, stream: boolean): SolveJob {
@@ -394,7 +439,19 @@ export class FlagAvatar {
     const drawRows = latent === 'sample' ? Math.max(samples, 1) : samples;
     const noise = stream && options.seed === undefined && drawRows > 0 ? this.post.drift.next(n * drawRows * POSE_DIM, post.time) : undefined;
     const fit = post.latentFit ? { options: post.latentFit, warmStart: stream ? this.post.warmStart(frames, post.time) : null } : undefined;
-    return { request: { frames, betas: allBetas, latent, samples, seed, noise, fit }, betas: Float32Array.from(betas), post, frames: frames.slice(), stream };
+    // Last, once the input is known to be good: a stream frame joins the history only then.
+    const { window, temporal } = this.windows(frames, n, stream, post.time);
+    return { request: { frames, betas: allBetas, latent, samples, seed, noise, fit, window }, betas: Float32Array.from(betas), post, frames: frames.slice(), stream, temporal };
+  }
+
+  /** A temporal model's windows: from the history for a stream frame, cold starts otherwise. */
+  private windows(frames: Float64Array, n: number, stream: boolean, time: number): { window?: TemporalWindow; temporal: TemporalReport[] | null } {
+    const spec = this.temporal;
+    if (spec === null) return { temporal: null };
+    const streamed = stream ? this.post.streamWindow(frames, time) : null;
+    const window = streamed?.window ?? coldWindows(frames, n, spec.window);
+    const temporal = Array.from({ length: n }, (_, i): TemporalReport => ({ slots: spec.window, validSlots: validSlots(window, i), restart: streamed ? streamed.restart : 'batch' }));
+    return { window, temporal };
   }
 }
 
@@ -418,13 +475,14 @@ async function finishRuntime(
   urls: ModelUrls,
   runtime: RuntimeOptions,
   skeleton: SkeletonData,
+  temporal: TemporalSpec | null,
   signal: AbortSignal,
 ): Promise<{ runner: Runner; worker: boolean; numThreads: number }> {
   if (worker) {
-    await worker.init(models, urls, runtime, skeleton, signal);
+    await worker.init(models, urls, runtime, skeleton, signal, temporal);
     return { runner: worker, worker: true, numThreads: worker.numThreads };
   }
-  const loaded = await FlagModels.create(models, urls, runtime);
+  const loaded = await FlagModels.create(models, urls, runtime, temporal);
   return { runner: new Engine(loaded, skeleton), worker: false, numThreads: loaded.numThreads };
 }
 
@@ -470,7 +528,7 @@ function solution(b: SolveBatch, row: number): PoseSolution {
   };
 }
 
-function frameResult(b: SolveBatch, i: number, betas: Float32Array): Omit<SolvedPose, 'fit' | 'decoded'> {
+function frameResult(b: SolveBatch, i: number, betas: Float32Array): Omit<SolvedPose, 'fit' | 'decoded' | 'temporal'> {
   const M = b.rowsPerFrame;
   const samples: PoseSolution[] = [];
   for (let s = 0; s < b.sampleCount; s++) samples.push(solution(b, i * M + b.sampleStart + s));

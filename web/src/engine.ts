@@ -9,6 +9,8 @@ import { matrixToAxisAngle, matrixToQuaternion } from './math/rotations.js';
 import type { Condition, FlagModels } from './models.js';
 import { NormalRng } from './rng.js';
 import { fitLatent, type LatentFitOptions, type LatentFitResult, type LatentFitWarmStart } from './fit/index.js';
+import { FlagError } from './errors.js';
+import type { TemporalWindow } from './temporal/index.js';
 
 /**
  * Which latent code is decoded as the main result.
@@ -37,6 +39,11 @@ export interface SolveRequest {
    * the damping and Jacobian the previous frame's fit ended with) or from the main latent.
    */
   readonly fit?: { readonly options: LatentFitOptions; readonly warmStart: FitWarmStart | null };
+  /**
+   * A temporal model's window of each frame (n of them), built by the caller: from the avatar's history
+   * for a stream frame, a cold start for batch calls. Ignored by a per-frame model.
+   */
+  readonly window?: TemporalWindow;
 }
 
 export interface FitWarmStart extends LatentFitWarmStart {
@@ -48,6 +55,8 @@ export interface LikelihoodRequest {
   readonly betas: Float64Array;
   /** n x 66, local axis-angle in the canonical frame. */
   readonly poses: Float32Array;
+  /** As in SolveRequest. */
+  readonly window?: TemporalWindow;
 }
 
 /** Out-of-distribution reasons, one bit each in `SolveBatch.flags`. */
@@ -143,7 +152,7 @@ export class Engine {
     return this.serial(() => this.models.release());
   }
 
-  private condition(frames: Float64Array, betas: Float64Array, n: number) {
+  private async condition(frames: Float64Array, betas: Float64Array, n: number, window: TemporalWindow | undefined) {
     const obs = new Float32Array(n * 27);
     const vis = new Float32Array(n * 2);
     const betas32 = new Float32Array(n * NUM_BETAS);
@@ -154,13 +163,19 @@ export class Engine {
       canonicalObservation(frames, i * FRAME_STRIDE, cf, obs, i * 27, vis, i * 2);
     }
     for (let k = 0; k < n * NUM_BETAS; k++) betas32[k] = betas[k];
-    const cond: Condition = { batch: n, observation: obs, betas: betas32, handVisible: vis };
+    // One temporal.onnx run per request: its features then ride along with every decode of the frame.
+    let temporal: Float32Array | undefined;
+    if (this.models.temporal) {
+      if (!window || window.batch !== n) throw new FlagError(`a temporal model needs the window of each of the ${n} frames`);
+      temporal = Float32Array.from(await this.models.temporalFeatures(window));
+    }
+    const cond: Condition = { batch: n, observation: obs, betas: betas32, handVisible: vis, temporal };
     return { cond, cfs };
   }
 
   private async likelihoodNow(req: LikelihoodRequest): Promise<Float64Array> {
     const n = req.frames.length / FRAME_STRIDE;
-    const { cond } = this.condition(req.frames, req.betas, n);
+    const { cond } = await this.condition(req.frames, req.betas, n, req.window);
     const { z, logdet } = await this.models.encode(req.poses, cond);
     const out = new Float64Array(n);
     for (let i = 0; i < n; i++) {
@@ -183,7 +198,7 @@ export class Engine {
     const M = sampled ? Math.max(K, 1) : 1 + K;
     const sampleStart = sampled ? 0 : 1;
     const flags = new Uint8Array(n);
-    const { cond, cfs } = this.condition(req.frames, req.betas, n);
+    const { cond, cfs } = await this.condition(req.frames, req.betas, n, req.window);
     const lra = await this.models.latentRegion(cond);
     const mu = Float32Array.from(lra.mu);
     const logSigma = Float32Array.from(lra.logSigma);
@@ -359,7 +374,8 @@ function repeatCondition(c: Condition, m: number): Condition {
     for (let i = 0; i < c.batch; i++) for (let r = 0; r < m; r++) out.set(a.subarray(i * w, (i + 1) * w), (i * m + r) * w);
     return out;
   };
-  return { batch: c.batch * m, observation: rep(c.observation, 27), betas: rep(c.betas, NUM_BETAS), handVisible: rep(c.handVisible, 2) };
+  const temporal = c.temporal ? rep(c.temporal, c.temporal.length / c.batch) : undefined;
+  return { batch: c.batch * m, observation: rep(c.observation, 27), betas: rep(c.betas, NUM_BETAS), handVisible: rep(c.handVisible, 2), temporal };
 }
 
 /** RMS distance of each joint from its mean over `s` consecutive rows of 66. */

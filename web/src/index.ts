@@ -12,6 +12,8 @@ export type { LatentMode, OodFlag } from './engine.js';
 export { OOD_FLAGS, OOD_LIMITS, MAX_SAMPLES } from './engine.js';
 export type { Superseded } from './queue.js';
 export type { Manifest, ManifestFile } from './manifest.js';
+export type { TemporalSpec, TemporalReport, HistoryRestart } from './temporal/index.js';
+export { TEMPORAL_FILE } from './temporal/index.js';
 export { MANIFEST_FORMAT, MODEL_VERSION_PREFIX } from './manifest.js';
 export type { RuntimeOptions, ModelUrls } from './models.js';
 export type { UrlLike } from './fetch.js';

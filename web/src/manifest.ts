@@ -2,6 +2,7 @@
 // library must agree with. Assets are only used after their bytes match the manifest.
 import { FlagLoadError } from './errors.js';
 import { fetchBytes, fetchJson, sha256Hex } from './fetch.js';
+import { parseTemporalSpec, TEMPORAL_FILE, type TemporalSpec } from './temporal/spec.js';
 
 /** Manifest layout version this library reads. */
 export const MANIFEST_FORMAT = 1;
@@ -26,6 +27,11 @@ export interface Manifest {
    * for a second model set that shares the default one's body.
    */
   readonly bodyBase: string;
+  /**
+   * A temporal model's window (the manifest's `temporal` entry): its models read the last `window`
+   * frames at `rate` Hz through temporal.onnx. null for a per-frame model.
+   */
+  readonly temporal: TemporalSpec | null;
 }
 
 /** Checks the manifest's shape and versions; `url` is named in every error. */
@@ -56,7 +62,9 @@ export function parseManifest(json: unknown, url: string): Manifest {
   });
   const bodyBase = m.body_base ?? '';
   if (typeof bodyBase !== 'string' || (bodyBase !== '' && !/^(\.\.\/)+$/.test(bodyBase))) bad('body_base must be "" or a relative path made of "../"');
-  return { format: MANIFEST_FORMAT, bodyVersion: m.body_version as string, modelVersion, opset: ONNX_OPSET, files, bodyBase: bodyBase as string };
+  const temporal = parseTemporalSpec(m.temporal, bad);
+  if (temporal !== null && !files.some((f) => f.name === TEMPORAL_FILE)) bad(`temporal is set but files does not list ${TEMPORAL_FILE}`);
+  return { format: MANIFEST_FORMAT, bodyVersion: m.body_version as string, modelVersion, opset: ONNX_OPSET, files, bodyBase: bodyBase as string, temporal };
 }
 
 export async function loadManifest(url: string, signal?: AbortSignal): Promise<Manifest> {

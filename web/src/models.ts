@@ -3,6 +3,7 @@
 import type * as Ort from 'onnxruntime-web';
 import { FlagError, FlagLoadError } from './errors.js';
 import { NUM_BETAS, POSE_DIM } from './kinematics.js';
+import type { TemporalSpec, TemporalWindow } from './temporal/index.js';
 
 export interface RuntimeOptions {
   /** onnxruntime-web execution providers, in order of preference. Default `['wasm']`. */
@@ -15,20 +16,32 @@ export interface ModelBytes {
   readonly lra: Uint8Array;
   readonly generate: Uint8Array;
   readonly normalize: Uint8Array;
+  /** temporal.onnx, for a temporal model set only. */
+  readonly temporal?: Uint8Array;
 }
 
 export interface ModelUrls {
   readonly lra: string;
   readonly generate: string;
   readonly normalize: string;
+  readonly temporal?: string;
 }
 
+type ModelKey = keyof ModelBytes;
+
 const CONDITION_INPUTS = ['observation', 'betas', 'hand_visible'];
-const SIGNATURES: Record<keyof ModelBytes, { inputs: string[]; outputs: string[] }> = {
-  lra: { inputs: CONDITION_INPUTS, outputs: ['mu', 'log_sigma'] },
-  generate: { inputs: ['z', ...CONDITION_INPUTS], outputs: ['pose'] },
-  normalize: { inputs: ['pose', ...CONDITION_INPUTS], outputs: ['z', 'logdet'] },
-};
+const WINDOW_INPUTS = ['window', 'window_visible', 'window_valid'];
+
+/** Input and output names of each model; a temporal set's three FLAG models read `temporal` too. */
+function signatures(temporal: boolean): Record<ModelKey, { inputs: string[]; outputs: string[] }> {
+  const cond = temporal ? [...CONDITION_INPUTS, 'temporal'] : CONDITION_INPUTS;
+  return {
+    lra: { inputs: cond, outputs: ['mu', 'log_sigma'] },
+    generate: { inputs: ['z', ...cond], outputs: ['pose'] },
+    normalize: { inputs: ['pose', ...cond], outputs: ['z', 'logdet'] },
+    temporal: { inputs: WINDOW_INPUTS, outputs: ['temporal'] },
+  };
+}
 
 function defaultThreads(): number {
   const g = globalThis as { crossOriginIsolated?: boolean; navigator?: { hardwareConcurrency?: number }; process?: unknown };
@@ -114,6 +127,15 @@ export interface Condition {
   readonly observation: Float32Array; // B x 3 x 9
   readonly betas: Float32Array; // B x 10
   readonly handVisible: Float32Array; // B x 2
+  /** B x F: temporal.onnx's output for each frame's window; a temporal model's only. */
+  readonly temporal?: Float32Array;
+}
+
+/** Fixed (numeric) dimensions of a model input or output; symbolic ones (the batch) are null. */
+function dims(meta: readonly Ort.InferenceSession.ValueMetadata[], name: string): (number | null)[] | null {
+  const m = meta.find((v) => v.name === name);
+  if (!m || !m.isTensor) return null;
+  return m.shape.map((d) => (typeof d === 'number' && d >= 0 ? d : null));
 }
 
 export class FlagModels {
@@ -125,40 +147,47 @@ export class FlagModels {
     private readonly lra: Ort.InferenceSession,
     private readonly generate: Ort.InferenceSession,
     private readonly normalize: Ort.InferenceSession,
+    private readonly window: Ort.InferenceSession | null,
+    /** The window a temporal model reads, null for a per-frame model. */
+    readonly temporal: TemporalSpec | null,
   ) {}
 
-  static async create(bytes: ModelBytes, urls: ModelUrls, options: RuntimeOptions = {}): Promise<FlagModels> {
+  /**
+   * Opens the models. With `temporal` (the manifest's entry) it opens temporal.onnx too and checks that
+   * every graph has the temporal inputs and the sizes the manifest gives; without, that none has them.
+   */
+  static async create(bytes: ModelBytes, urls: ModelUrls, options: RuntimeOptions = {}, temporal: TemporalSpec | null = null): Promise<FlagModels> {
     const executionProviders = options.executionProviders ?? ['wasm'];
     const ort = await startedRuntime(options);
     const sessionOptions: Ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
-    const open = async (key: keyof ModelBytes): Promise<Ort.InferenceSession> => {
+    const sigs = signatures(temporal !== null);
+    const open = async (key: ModelKey): Promise<Ort.InferenceSession> => {
+      const url = urls[key] ?? key;
+      const model = bytes[key];
+      if (!model) throw new FlagLoadError(url, 'missing: the manifest describes a temporal model, which needs it');
       let session: Ort.InferenceSession;
       try {
-        session = await ort.InferenceSession.create(bytes[key], sessionOptions);
+        session = await ort.InferenceSession.create(model, sessionOptions);
       } catch (e) {
-        throw new FlagLoadError(urls[key], `onnxruntime could not open the model: ${(e as Error).message ?? String(e)}`, { cause: e });
+        throw new FlagLoadError(url, `onnxruntime could not open the model: ${(e as Error).message ?? String(e)}`, { cause: e });
       }
-      const sig = SIGNATURES[key];
-      const same = (a: readonly string[], b: string[]): boolean => b.every((n) => a.includes(n)) && a.length === b.length;
-      if (!same(session.inputNames, sig.inputs) || !same(session.outputNames, sig.outputs)) {
+      const problem = signatureProblem(session, sigs[key], temporal);
+      if (problem !== null) {
         await session.release();
-        throw new FlagLoadError(
-          urls[key],
-          `unexpected model signature: inputs [${session.inputNames.join(', ')}] -> outputs [${session.outputNames.join(', ')}], ` +
-            `expected [${sig.inputs.join(', ')}] -> [${sig.outputs.join(', ')}]`,
-        );
+        throw new FlagLoadError(url, problem);
       }
       return session;
     };
     // Sequential: parallel session creation has raced the runtime's start in onnxruntime-web.
     const opened: Ort.InferenceSession[] = [];
+    const keys: ModelKey[] = temporal ? ['lra', 'generate', 'normalize', 'temporal'] : ['lra', 'generate', 'normalize'];
     try {
-      for (const key of ['lra', 'generate', 'normalize'] as const) opened.push(await open(key));
+      for (const key of keys) opened.push(await open(key));
     } catch (e) {
       await Promise.allSettled(opened.map((s) => s.release()));
       throw e;
     }
-    return new FlagModels(ort, opened[0], opened[1], opened[2]);
+    return new FlagModels(ort, opened[0], opened[1], opened[2], opened[3] ?? null, temporal);
   }
 
   /** WASM threads the runtime was started with. */
@@ -168,11 +197,35 @@ export class FlagModels {
 
   private feeds(c: Condition): Record<string, Ort.Tensor> {
     const { Tensor } = this.ort;
-    return {
+    const feeds: Record<string, Ort.Tensor> = {
       observation: new Tensor('float32', c.observation, [c.batch, 3, 9]),
       betas: new Tensor('float32', c.betas, [c.batch, NUM_BETAS]),
       hand_visible: new Tensor('float32', c.handVisible, [c.batch, 2]),
     };
+    if (this.temporal) {
+      if (!c.temporal || c.temporal.length !== c.batch * this.temporal.features) {
+        throw new FlagError(`a temporal model needs ${this.temporal.features} temporal features per frame in its condition`);
+      }
+      feeds.temporal = new Tensor('float32', c.temporal, [c.batch, this.temporal.features]);
+    }
+    return feeds;
+  }
+
+  /** temporal.onnx: the B x F `temporal` condition of B windows (a temporal model only). */
+  async temporalFeatures(w: TemporalWindow): Promise<Float32Array> {
+    const spec = this.temporal;
+    if (!this.window || !spec) throw new FlagError('this is a per-frame model: it reads no window');
+    if (w.slots !== spec.window) throw new FlagError(`window of ${w.slots} slots, the model reads ${spec.window}`);
+    const { Tensor } = this.ort;
+    const out = await this.window.run({
+      window: new Tensor('float32', w.window, [w.batch, w.slots, 3, 9]),
+      window_visible: new Tensor('float32', w.visible, [w.batch, w.slots, 2]),
+      window_valid: new Tensor('float32', w.valid, [w.batch, w.slots]),
+    });
+    this.onRun?.();
+    const features = out.temporal.data as Float32Array;
+    if (features.length !== w.batch * spec.features) throw new FlagError(`temporal.onnx gave ${features.length / w.batch} features per frame, manifest.json says ${spec.features}`);
+    return features;
   }
 
   async latentRegion(c: Condition): Promise<{ mu: Float32Array; logSigma: Float32Array }> {
@@ -194,6 +247,42 @@ export class FlagModels {
   }
 
   async release(): Promise<void> {
-    await Promise.all([this.lra.release(), this.generate.release(), this.normalize.release()]);
+    await Promise.all([this.lra.release(), this.generate.release(), this.normalize.release(), this.window?.release()]);
   }
+}
+
+/** Why a session does not fit `sig` (and the manifest's window sizes), or null when it does. */
+function signatureProblem(session: Ort.InferenceSession, sig: { inputs: string[]; outputs: string[] }, temporal: TemporalSpec | null): string | null {
+  const same = (a: readonly string[], b: string[]): boolean => b.every((n) => a.includes(n)) && a.length === b.length;
+  if (!same(session.inputNames, sig.inputs) || !same(session.outputNames, sig.outputs)) {
+    const reads = session.inputNames.includes('temporal');
+    const hint = reads && !temporal
+      ? ' (a temporal model: its manifest.json needs a "temporal" entry)'
+      : !reads && temporal && sig.inputs.includes('temporal')
+        ? ' (a per-frame model in a set whose manifest.json says it is temporal)'
+        : '';
+    return (
+      `unexpected model signature: inputs [${session.inputNames.join(', ')}] -> outputs [${session.outputNames.join(', ')}], ` +
+      `expected [${sig.inputs.join(', ')}] -> [${sig.outputs.join(', ')}]${hint}`
+    );
+  }
+  if (!temporal) return null;
+  // Sizes the graph fixes must be the manifest's (where the runtime reports them).
+  const expect: [readonly Ort.InferenceSession.ValueMetadata[], string, (number | null)[]][] = [
+    [session.inputMetadata, 'temporal', [null, temporal.features]],
+    [session.inputMetadata, 'window', [null, temporal.window, 3, 9]],
+    [session.inputMetadata, 'window_visible', [null, temporal.window, 2]],
+    [session.inputMetadata, 'window_valid', [null, temporal.window]],
+    [session.outputMetadata, 'temporal', [null, temporal.features]],
+  ];
+  for (const [meta, name, want] of expect) {
+    const got = dims(meta ?? [], name);
+    if (got === null) continue;
+    const differs = got.length !== want.length || got.some((d, i) => d !== null && want[i] !== null && d !== want[i]);
+    if (differs) {
+      const show = (d: (number | null)[]) => `[${d.map((x) => x ?? 'B').join(', ')}]`;
+      return `${name} has shape ${show(got)}, manifest.json's temporal entry (window ${temporal.window}, features ${temporal.features}) needs ${show(want)}`;
+    }
+  }
+  return null;
 }

@@ -3,11 +3,13 @@ import type { SerializedError } from './errors.js';
 import type { LikelihoodRequest, SolveBatch, SolveRequest } from './engine.js';
 import type { SkeletonData } from './kinematics.js';
 import type { ModelBytes, ModelUrls, RuntimeOptions } from './models.js';
+import type { TemporalSpec } from './temporal/index.js';
 
 export type ToWorker =
   // Start onnxruntime-web while the page still downloads the models; `init` follows.
   | { type: 'preload'; id: number; runtime: RuntimeOptions }
-  | { type: 'init'; id: number; models: ModelBytes; urls: ModelUrls; runtime: RuntimeOptions; skeleton: SkeletonData }
+  | { type: 'init'; id: number; models: ModelBytes; urls: ModelUrls; runtime: RuntimeOptions; skeleton: SkeletonData; temporal: TemporalSpec | null }
+  // A temporal model's windows travel in the request (transferred, like the frames).
   | { type: 'solve'; id: number; request: SolveRequest }
   | { type: 'logLikelihood'; id: number; request: LikelihoodRequest }
   | { type: 'dispose'; id: number };

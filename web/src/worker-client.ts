@@ -4,6 +4,7 @@ import { deserializeError, FlagDisposedError, FlagError, FlagWorkerError } from 
 import type { SkeletonData } from './kinematics.js';
 import type { ModelBytes, ModelUrls, RuntimeOptions } from './models.js';
 import type { FromWorker, Runner, ToWorker } from './protocol.js';
+import { type TemporalSpec, windowBuffers } from './temporal/index.js';
 
 /** The part of the Worker interface used here (lets tests pass a fake). */
 export interface WorkerLike {
@@ -72,14 +73,15 @@ export class WorkerRunner implements Runner {
   }
 
   /** Opens the models in the worker; on failure (or `signal`'s abort) the worker is terminated. */
-  async init(models: ModelBytes, urls: ModelUrls, runtime: RuntimeOptions, skeleton: SkeletonData, signal?: AbortSignal): Promise<void> {
+  async init(models: ModelBytes, urls: ModelUrls, runtime: RuntimeOptions, skeleton: SkeletonData, signal?: AbortSignal, temporal: TemporalSpec | null = null): Promise<void> {
     // Aborting (create()'s timeout) ends the worker and rejects the init with the abort reason.
     const onAbort = (): void => this.fail(signal?.reason instanceof Error ? signal.reason : new FlagError('worker start aborted'));
     try {
       if (signal?.aborted) onAbort();
       signal?.addEventListener('abort', onAbort);
       // Model bytes are transferred, not copied: the page has no further use for them.
-      const reply = await this.call({ type: 'init', id: 0, models, urls, runtime, skeleton }, [models.lra.buffer, models.generate.buffer, models.normalize.buffer] as ArrayBuffer[]);
+      const buffers = [models.lra.buffer, models.generate.buffer, models.normalize.buffer, ...(models.temporal ? [models.temporal.buffer] : [])] as ArrayBuffer[];
+      const reply = await this.call({ type: 'init', id: 0, models, urls, runtime, skeleton, temporal }, buffers);
       this.numThreads = reply.numThreads ?? 1;
       this.watching = true;
     } catch (e) {
@@ -114,13 +116,14 @@ export class WorkerRunner implements Runner {
   }
 
   async solve(request: SolveRequest): Promise<SolveBatch> {
-    const reply = await this.call({ type: 'solve', id: 0, request }, [request.frames.buffer, request.betas.buffer] as ArrayBuffer[]);
+    const reply = await this.call({ type: 'solve', id: 0, request }, [request.frames.buffer, request.betas.buffer, ...windowBuffers(request.window)] as ArrayBuffer[]);
     if (!reply.batch) throw new FlagError('worker answered a solve without a result');
     return reply.batch;
   }
 
   async logLikelihood(request: LikelihoodRequest): Promise<Float64Array> {
-    const reply = await this.call({ type: 'logLikelihood', id: 0, request });
+    // The request is built for this call alone: its arrays can move rather than be copied.
+    const reply = await this.call({ type: 'logLikelihood', id: 0, request }, [request.frames.buffer, request.betas.buffer, request.poses.buffer, ...windowBuffers(request.window)] as ArrayBuffer[]);
     if (!reply.logLikelihood) throw new FlagError('worker answered a likelihood request without a result');
     return reply.logLikelihood;
   }

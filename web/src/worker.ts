@@ -28,7 +28,7 @@ async function handle(msg: ToWorker): Promise<void> {
         return;
       }
       case 'init': {
-        const models = await FlagModels.create(msg.models, msg.urls, msg.runtime);
+        const models = await FlagModels.create(msg.models, msg.urls, msg.runtime, msg.temporal);
         models.onRun = () => {
           const now = performance.now();
           if (now - lastWord < BUSY_EVERY_MS) return;

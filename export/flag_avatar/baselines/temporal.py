@@ -171,7 +171,8 @@ def main(args: argparse.Namespace) -> int:
     data = Data.load(args.data, args.val_frames, torch.device("cpu"), args.source_balance, args.window)
     body = load_body(args.body)
     budget = Budget(max_steps=args.max_steps, eval_every=args.eval_every, source_balance=args.source_balance,
-                    w_wrist=args.w_wrist, seed=args.seed, hidden=args.hidden, depth=args.depth, batch=args.batch)
+                    w_wrist=args.w_wrist, seed=args.seed, hidden=args.hidden, depth=args.depth,
+                    batch=args.batch)
     augment = make_augment(body, TrainConfig()) if args.augment == "on" else None
     model, info = train_temporal_regressor(data, body, budget, cfg, augment)
     meta = {"data": display(args.data), "window": args.window, "regressor": info,

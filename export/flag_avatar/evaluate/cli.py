@@ -70,7 +70,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out-md", type=Path, default=ROOT / "docs" / "results.md")
     p.add_argument("--out-json", type=Path, default=ROOT / "docs" / "results.json")
     p.add_argument("--img-dir", type=Path, default=ROOT / "docs" / "img")
-    p.add_argument("--max-frames", type=int, default=40000, help="subsample above this many frames")
+    p.add_argument("--max-frames", type=int, default=80000,
+                   help="subsample above this many frames (the default takes whole test clips)")
     p.add_argument("--window", type=int, default=64, help="consecutive frames per subsampled window")
     p.add_argument("--analysis-frames", type=int, default=2000, help="frames for NLL, latent and visibility")
     p.add_argument("--calibration-frames", type=int, default=1000)

@@ -158,6 +158,30 @@ def _best(rows: dict[str, dict], key: str) -> tuple[str, float] | None:
     return min(vals, key=lambda t: t[1]) if vals else None
 
 
+def _temporal_lines(rows: dict[str, dict], gt: dict) -> list[str]:
+    """Temporal FLAG against per-frame FLAG and against the temporal regressor, from the numbers."""
+    t, f, r = rows.get("flag_temporal_mu", {}), rows.get("flag_mu", {}), rows.get("temporal_regressor", {})
+    if "mpjpe_lower_cm" not in t or "mpjpe_lower_cm" not in f:
+        return []
+    gain = 100 * (1 - t["mpjpe_lower_cm"] / f["mpjpe_lower_cm"])
+    text = (
+        f"- **Temporal FLAG.** Reading the last second of tracking takes the legs from "
+        f"{f['mpjpe_lower_cm']:.2f} to {t['mpjpe_lower_cm']:.2f} cm ({gain:.0f} % lower) and the full body "
+        f"from {f['mpjpe_full_cm']:.2f} to {t['mpjpe_full_cm']:.2f} cm; jitter {t['jitter']:.1f} m/s^2 "
+        f"(ground truth {gt['jitter']:.1f}), foot skating {_fmt(t.get('foot_skating_cm_s'), 1)} cm/s "
+        f"(per-frame {_fmt(f.get('foot_skating_cm_s'), 1)})."
+    )
+    if "mpjpe_full_cm" in r:
+        verdict = "ahead of" if t["mpjpe_full_cm"] < r["mpjpe_full_cm"] else "behind"
+        text += (
+            f" Against the regressor that reads the same window through the same encoder it is {verdict} on "
+            f"the full body ({t['mpjpe_full_cm']:.2f} vs {r['mpjpe_full_cm']:.2f} cm), upper body "
+            f"{t['mpjpe_upper_cm']:.2f} vs {r['mpjpe_upper_cm']:.2f} cm, legs {t['mpjpe_lower_cm']:.2f} vs "
+            f"{r['mpjpe_lower_cm']:.2f} cm, hands {t['hand_error_cm']:.2f} vs {r['hand_error_cm']:.2f} cm."
+        )
+    return [text]
+
+
 def discussion(results: dict) -> list[str]:
     """Statements derived from the measured numbers; the reasons given are the known differences in
     setup, stated as such. Every comparative word is decided by the numbers it sits next to."""
@@ -316,11 +340,12 @@ def discussion(results: dict) -> list[str]:
                 "in latent space, in an extreme form"
             )
         lines.append(text + ".")
+    lines += _temporal_lines(rows, results["ground_truth"])
     gt_j = results["ground_truth"]["jitter"]
     if isinstance(flag.get("jitter"), float) and isinstance(gt_j, float):
         filt = rows.get("flag_mu_filtered", {}).get("jitter")
         lines.append(
-            f"- **Smoothness.** The models are per-frame, like the paper's. FLAG's jitter is "
+            f"- **Smoothness.** The per-frame models look at one frame, like the paper's. FLAG's jitter is "
             f"{flag['jitter']:.1f} m/s^2 against {gt_j:.1f} m/s^2 for the ground truth"
             + (
                 f"; the library's One Euro filter (flag_mu_filtered) brings it to {filt:.1f} m/s^2."

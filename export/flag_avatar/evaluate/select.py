@@ -15,11 +15,13 @@ from pathlib import Path
 
 import torch
 
+from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
-from flag_avatar.evaluate import methods
+from flag_avatar.evaluate import methods, temporal
 from flag_avatar.evaluate.data import load_split, select_frames
 from flag_avatar.evaluate.flag import load_flag
 from flag_avatar.evaluate.kinematics import load_body
+from flag_avatar.model.flag import FlagModel
 from flag_avatar.paths import ROOT, display
 
 COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm")
@@ -30,6 +32,8 @@ def parser() -> argparse.ArgumentParser:
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--flag", type=Path, nargs="*", default=[], help="FLAG weights: z = mu_H and z = 0")
     p.add_argument("--regressor", type=Path, nargs="*", default=[], help="baseline files with a regressor")
+    p.add_argument("--temporal-regressor", type=Path, nargs="*", default=[],
+                   help="temporal regressor files (python -m flag_avatar.baselines temporal)")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="val")
     p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
@@ -62,8 +66,18 @@ def main(argv: list[str] | None = None) -> int:
         if b.regressor is None:
             raise SystemExit(f"error: {display(path)} holds no regressor")
         row(display(path), "regressor", methods.predict_regressor(b.regressor, split))
+    for path in args.temporal_regressor:
+        reg, _ = temporal_store.load(path)
+        row(display(path), "temporal regressor", temporal.predict_temporal_regressor(reg, full, split,
+                                                                                      selection.indices))
     for path in args.flag:
         model = load_flag(path)
+        inner = getattr(model, "model", None)
+        if isinstance(inner, FlagModel) and inner.temporal is not None:
+            for mode, how in (("mu", "z = mu_H"), ("zero", "z = 0")):
+                row(display(path), how, temporal.predict_flag_temporal(inner, full, split,
+                                                                       selection.indices, mode))
+            continue
         row(display(path), "z = mu_H", methods.predict_flag_mu(model, split))
         row(display(path), "z = 0", methods.predict_flag_zero(model, split))
     return 0
