@@ -6,7 +6,7 @@ import { cpSync, existsSync, mkdirSync, readdirSync, readFileSync, renameSync, r
 import { availableParallelism, cpus, loadavg, release, totalmem } from 'node:os';
 import { join, resolve } from 'node:path';
 import { parseArgs } from 'node:util';
-import { type Browser, chromium as playwrightChromium } from 'playwright-core';
+import { type Browser, chromium as playwrightChromium, type Page } from 'playwright-core';
 import { build, preview, type PreviewServer, version as viteVersion } from 'vite';
 import { launchChromium } from '../tests/e2e/support/browser.js';
 import { buildConsumerApp, listFiles } from '../tests/e2e/support/consumer.js';
@@ -123,7 +123,9 @@ function wasmFileBytes(outDir: string): Record<string, number> {
   return out;
 }
 
-async function benchPage(browser: Browser, url: string, cfg: WorkloadConfig, timeoutMs: number): Promise<WorkloadResult> {
+/** Opens the bench page in a fresh context, runs `run` on it within `timeoutMs`, closes the context. */
+async function onBenchPage<T>(browser: Browser, url: string, what: string, timeoutMs: number, requireIsolation: boolean,
+  run: (page: Page) => Promise<T>): Promise<T> {
   const context = await browser.newContext();
   const page = await context.newPage();
   const errors: string[] = [];
@@ -132,10 +134,10 @@ async function benchPage(browser: Browser, url: string, cfg: WorkloadConfig, tim
     await page.goto(`${url}index.html`, { waitUntil: 'load' });
     await page.waitForFunction(() => window.flagBench !== undefined, undefined, { timeout: 30_000 });
     const isolated = await page.evaluate(() => globalThis.crossOriginIsolated);
-    if (cfg.numThreads > 1 && !isolated) throw new BenchError('the bench page is not crossOriginIsolated, so WASM threads are unavailable');
+    if (requireIsolation && !isolated) throw new BenchError('the bench page is not crossOriginIsolated, so WASM threads are unavailable');
     const result = await Promise.race([
-      page.evaluate((c) => (window.flagBench as BenchPageApi).run(c), cfg),
-      new Promise<never>((_, fail) => setTimeout(() => fail(new BenchError(`page run timed out after ${timeoutMs / 1000} s`)), timeoutMs)),
+      run(page),
+      new Promise<never>((_, fail) => setTimeout(() => fail(new BenchError(`${what} timed out after ${timeoutMs / 1000} s`)), timeoutMs)),
     ]);
     if (errors.length) log(`page errors: ${errors.join('; ')}`);
     return result;
@@ -146,24 +148,15 @@ async function benchPage(browser: Browser, url: string, cfg: WorkloadConfig, tim
   }
 }
 
+function benchPage(browser: Browser, url: string, cfg: WorkloadConfig, timeoutMs: number): Promise<WorkloadResult> {
+  return onBenchPage(browser, url, 'page run', timeoutMs, cfg.numThreads > 1,
+    (page) => page.evaluate((c) => (window.flagBench as BenchPageApi).run(c), cfg));
+}
+
 /** The temporal solve measurement alone, on the bench page (`--only temporal`). */
-async function benchTemporal(browser: Browser, url: string, cfg: TemporalWorkloadConfig, timeoutMs: number): Promise<Summary> {
-  const context = await browser.newContext();
-  const page = await context.newPage();
-  const errors: string[] = [];
-  page.on('pageerror', (e) => errors.push(e.message));
-  try {
-    await page.goto(`${url}index.html`, { waitUntil: 'load' });
-    await page.waitForFunction(() => window.flagBench !== undefined, undefined, { timeout: 30_000 });
-    return await Promise.race([
-      page.evaluate((c) => (window.flagBench as BenchPageApi).temporal(c), cfg),
-      new Promise<never>((_, fail) => setTimeout(() => fail(new BenchError(`temporal run timed out after ${timeoutMs / 1000} s`)), timeoutMs)),
-    ]);
-  } catch (e) {
-    throw new BenchError(`${errorText(e)}${errors.length ? ` (page errors: ${errors.join('; ')})` : ''}`);
-  } finally {
-    await context.close();
-  }
+function benchTemporal(browser: Browser, url: string, cfg: TemporalWorkloadConfig, timeoutMs: number): Promise<Summary> {
+  return onBenchPage(browser, url, 'temporal run', timeoutMs, cfg.numThreads > 1,
+    (page) => page.evaluate((c) => (window.flagBench as BenchPageApi).temporal(c), cfg));
 }
 
 async function probeGpu(browser: Browser, url: string): Promise<WebGpuProbe> {

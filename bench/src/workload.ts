@@ -240,13 +240,7 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   const betasOf = (f: number) => inp.betas.slice((f % inp.frames) * 10, (f % inp.frames + 1) * 10);
 
   const t0 = performance.now();
-  const avatar = await FlagAvatar.create({
-    modelBaseUrl: cfg.modelBaseUrl,
-    input: { convention: 'body' },
-    numThreads: cfg.numThreads,
-    executionProviders: cfg.executionProviders,
-    worker: false,
-  });
+  const avatar = await createBenchAvatar(cfg);
   const t1 = performance.now();
   await avatar.solve(frames[0], { betas: betasOf(0), seed: 1 });
   const firstSolveAtMs = performance.now();
@@ -317,19 +311,24 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   };
 }
 
-/** Median/p95 of a streamed solve() with a temporal model set (same frames and options as `solve`). */
-export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Summary> {
-  await loadOrt();
-  ort.env.wasm.numThreads = cfg.numThreads;
-  const inp = cfg.inputs;
-  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
-  const avatar = await FlagAvatar.create({
+/** The avatar every measurement uses: body-convention inputs, in-page inference on the given backend. */
+function createBenchAvatar(cfg: Pick<WorkloadConfig, 'modelBaseUrl' | 'numThreads' | 'executionProviders'>): Promise<FlagAvatar> {
+  return FlagAvatar.create({
     modelBaseUrl: cfg.modelBaseUrl,
     input: { convention: 'body' },
     numThreads: cfg.numThreads,
     executionProviders: cfg.executionProviders,
     worker: false,
   });
+}
+
+/** Median/p95 of a streamed solve() with a temporal model set (same frames and options as `solve`). */
+export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Summary> {
+  await loadOrt();
+  ort.env.wasm.numThreads = cfg.numThreads;
+  const inp = cfg.inputs;
+  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
+  const avatar = await createBenchAvatar(cfg);
   try {
     if (!avatar.temporal) throw new Error(`${cfg.modelBaseUrl}: not a temporal model set (its manifest has no "temporal" entry)`);
     let i = 0;

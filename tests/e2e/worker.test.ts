@@ -1,5 +1,6 @@
 // The real Web Worker path in Chromium: the library from source through the dev server, models from
-// public/models, inference in a module worker, latest-wins across the worker boundary.
+// public/models, inference in a module worker, latest-wins across the worker boundary. A temporal set
+// keeps its tracking history on the page; each solve's window crosses to the worker as transferred arrays.
 import { resolve } from 'node:path';
 import type { Browser, Page } from 'playwright-core';
 import type { ViteDevServer } from 'vite';
@@ -18,6 +19,19 @@ interface Outcome {
   maxDiffToInPage: number;
   inputError: { name: string; field: string; isClass: boolean };
   disposedError: string;
+}
+
+interface TemporalOutcome {
+  usesWorker: boolean;
+  temporal: { window: number; rate: number; features: number } | null;
+  statuses: string[];
+  finite: boolean;
+  validSlots: number[];
+  restarts: (string | null)[];
+  headError: number;
+  afterReset: { validSlots: number; restart: string | null; finite: boolean };
+  next: { validSlots: number; restart: string | null };
+  maxDiffToInPage: number;
 }
 
 describe('FlagAvatar with worker: true in Chromium', () => {
@@ -126,6 +140,66 @@ describe('FlagAvatar with worker: true in Chromium', () => {
     expect(outcome.first?.ms).toBeGreaterThanOrEqual(1400);
     expect(outcome.first?.ms).toBeLessThan(10_000);
     expect(outcome.next).toEqual({ name: 'FlagWorkerError', reason: 'unresponsive' });
+    expect(errors).toEqual([]);
+  });
+
+  it('a temporal model set: streams 60 timestamped frames, fills the window, and reset() makes the next frame a cold start', async () => {
+    // Passed as source text so the test runner's transforms never touch the browser-side import().
+    const outcome = (await page.evaluate(`(async (src) => {
+      const lib = await import(src);
+      const frame = (i) => {
+        const t = i / 30, yaw = 0.5 * t;
+        const q = [0, Math.sin(yaw / 2), 0, Math.cos(yaw / 2)];
+        const head = [0.2 * t, 1.6 + 0.02 * Math.sin(5 * t), -0.4 * t];
+        return {
+          head: { position: head, quaternion: q },
+          leftHand: { position: [head[0] - 0.25, 1.1 + 0.05 * Math.sin(4 * t), head[2] - 0.3], quaternion: q },
+          rightHand: i >= 40 && i < 48 ? null : { position: [head[0] + 0.25, 1.1, head[2] - 0.3], quaternion: q },
+        };
+      };
+      const options = (i) => ({ time: 1000 + i * 1000 / 30, fit: 'latent+ik', smooth: true });
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: true, numThreads: 1, warmup: 2 });
+      const results = [];
+      for (let i = 0; i < 60; i++) results.push(await avatar.solve(frame(i), options(i)));
+      const ok = results.filter((r) => r.status === 'ok');
+      const finite = (r) => [r.pose, r.joints, r.quaternions, r.worldPose, r.translation].every((a) => Array.from(a).every(Number.isFinite));
+      const last = ok[ok.length - 1];
+      const want = frame(59).head.position;
+      const headError = Math.hypot(...[0, 1, 2].map((k) => last.joints[45 + k] - want[k]));
+      avatar.reset();
+      const afterReset = await avatar.solve(frame(60), options(60));
+      const next = await avatar.solve(frame(61), options(61));
+      // The same stream on the page's own thread: the windows must have crossed unchanged.
+      const local = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: false, numThreads: 1, warmup: 0 });
+      let here;
+      for (let i = 0; i < 60; i++) here = await local.solve(frame(i), options(i));
+      let maxDiff = 0;
+      for (let k = 0; k < 66; k++) maxDiff = Math.max(maxDiff, Math.abs(here.joints[k] - last.joints[k]));
+      await local.dispose();
+      await avatar.dispose();
+      return {
+        usesWorker: avatar.usesWorker,
+        temporal: avatar.temporal,
+        statuses: results.map((r) => r.status),
+        finite: ok.every(finite),
+        validSlots: ok.map((r) => r.temporal.validSlots),
+        restarts: ok.map((r) => r.temporal.restart),
+        headError,
+        afterReset: { validSlots: afterReset.temporal.validSlots, restart: afterReset.temporal.restart, finite: finite(afterReset) },
+        next: { validSlots: next.temporal.validSlots, restart: next.temporal.restart },
+        maxDiffToInPage: maxDiff,
+      };
+    })(${JSON.stringify(entry)})`)) as TemporalOutcome;
+    expect(outcome.usesWorker).toBe(true);
+    expect(outcome.temporal).toEqual({ window: 30, rate: 30, features: 32 });
+    expect(outcome.statuses).toEqual(new Array(60).fill('ok'));
+    expect(outcome.finite).toBe(true);
+    expect(outcome.validSlots).toEqual(Array.from({ length: 60 }, (_, i) => Math.min(30, i + 1)));
+    expect(outcome.restarts).toEqual(['first', ...new Array(59).fill(null)]);
+    expect(outcome.headError).toBeLessThan(1e-4);
+    expect(outcome.afterReset).toEqual({ validSlots: 1, restart: 'reset', finite: true });
+    expect(outcome.next).toEqual({ validSlots: 2, restart: null });
+    expect(outcome.maxDiffToInPage).toBeLessThan(1e-5);
     expect(errors).toEqual([]);
   });
 });
