@@ -172,7 +172,7 @@ def _temporal_lines(rows: dict[str, dict], gt: dict) -> list[str]:
         f"(per-frame {_fmt(f.get('foot_skating_cm_s'), 1)})."
     )
     if "mpjpe_full_cm" in r:
-        verdict = "ahead of" if t["mpjpe_full_cm"] < r["mpjpe_full_cm"] else "behind"
+        verdict = "ahead" if t["mpjpe_full_cm"] < r["mpjpe_full_cm"] else "behind"
         text += (
             f" Against the regressor that reads the same window through the same encoder it is {verdict} on "
             f"the full body ({t['mpjpe_full_cm']:.2f} vs {r['mpjpe_full_cm']:.2f} cm), upper body "

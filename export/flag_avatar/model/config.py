@@ -168,8 +168,9 @@ def nll_only() -> Config:
 
 
 def temporal() -> Config:
-    """The shipped model conditioned on a window of the last second of tracking (30 frames)."""
-    return Config(name="temporal", temporal=TemporalConfig(window=30))
+    """The shipped model conditioned on a window of the last second of tracking (30 frames; 15 and 45
+    were no better on validation). Validation every 500 steps, as the shipped temporal run was trained."""
+    return Config(name="temporal", train=TrainConfig(eval_every=500), temporal=TemporalConfig(window=30))
 
 
 def tiny_temporal() -> Config:
