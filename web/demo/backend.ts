@@ -1,6 +1,6 @@
 // The demo's only door to the library: the solver (FlagAvatar, inference in a worker) and the body mesh
 // (BodyModel, CPU skinning). Everything else in web/demo talks to the small interfaces below.
-import { FlagAvatar, type TrackingInput } from '../src/index.js';
+import { FlagAvatar, MODEL_FOLDERS, type ModelChoice, type TrackingInput } from '../src/index.js';
 import { BodyModel, type BodyState, JOINT_PARENTS, readBodyAsset } from '../src/body/index.js';
 import type { BodyTopology } from './body-view.js';
 import type { LatentChoice } from './settings.js';
@@ -61,10 +61,17 @@ export interface DemoBackend {
   dispose(): Promise<void>;
 }
 
-export async function createBackend(modelBaseUrl: string): Promise<DemoBackend> {
+/** The `?model=` of the page, or null when it names no shipped set. */
+export function modelFromQuery(params: URLSearchParams): ModelChoice | null {
+  const name = params.get('model') ?? 'default';
+  return Object.hasOwn(MODEL_FOLDERS, name) ? (name as ModelChoice) : null;
+}
+
+/** `model` picks the weights (`?model=commercial|temporal` on the page); every set shares the body here. */
+export async function createBackend(modelBaseUrl: string, model: ModelChoice = 'default'): Promise<DemoBackend> {
   const bodyUrl = new URL('body-web.bin', new URL(modelBaseUrl, location.href));
   const [avatar, bodyBytes] = await Promise.all([
-    FlagAvatar.create({ modelBaseUrl, worker: true, body: 'web' }),
+    FlagAvatar.create({ modelBaseUrl, model, worker: true, body: 'web' }),
     fetch(bodyUrl).then(async (r) => {
       if (!r.ok) throw new Error(`${bodyUrl.pathname}: HTTP ${r.status}`);
       return new Uint8Array(await r.arrayBuffer());

@@ -1,7 +1,7 @@
 // The demo page: a body driven by three tracker gizmos (desktop) or by a WebXR headset and hands.
 // This file only wires the pieces together; each concept lives in its own module.
 import * as THREE from 'three';
-import { type BodyPose, createBackend, type DemoBackend, type SolveInput, type SolveOutput } from './backend.js';
+import { type BodyPose, createBackend, type DemoBackend, modelFromQuery, type SolveInput, type SolveOutput } from './backend.js';
 import { type BodyView, createBodyView } from './body-view.js';
 import { type Characters, createCharacters } from './character.js';
 import { createMeshGhosts, createSkeletonGhosts, type MeshGhosts, type SkeletonGhosts } from './ghosts.js';
@@ -71,7 +71,9 @@ async function main(): Promise<void> {
   hud.status('loading models…');
   let backend: DemoBackend;
   try {
-    backend = await createBackend(MODEL_BASE_URL);
+    const model = modelFromQuery(params);
+    if (model === null) throw new Error(`?model=${params.get('model')}: expected default, commercial or temporal`);
+    backend = await createBackend(MODEL_BASE_URL, model);
   } catch (e) {
     const message = e instanceof Error ? e.message : String(e);
     hud.status(`failed to load: ${message}`);
