@@ -3,7 +3,7 @@ import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { expect } from 'vitest';
-import { FlagAvatar, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
+import { FlagAvatar, FlagLoadError, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
 import { FlagModels, type ModelBytes, type ModelUrls } from '../../web/src/models.js';
 
@@ -51,4 +51,15 @@ export async function createRejection<E extends Error>(options: Parameters<typeo
   );
   expect(settled).toBeInstanceOf(type);
   return settled as E;
+}
+
+/** The FlagLoadError `fn` throws (fails the test when it throws anything else, or nothing). */
+export function loadError(fn: () => unknown): FlagLoadError {
+  try {
+    fn();
+  } catch (e) {
+    expect(e).toBeInstanceOf(FlagLoadError);
+    return e as FlagLoadError;
+  }
+  throw new Error('expected FlagLoadError');
 }

@@ -7,20 +7,10 @@ import { pathToFileURL } from 'node:url';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
 import { FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
-import { createRejection, modelsDir } from './avatar-helpers.js';
+import { createRejection, loadError, modelsDir } from './avatar-helpers.js';
 
 const shipped = JSON.parse(readFileSync(join(modelsDir, 'manifest.json'), 'utf8')) as Record<string, unknown>;
 const URL_ = 'https://example.test/models/manifest.json';
-
-function loadError(fn: () => unknown): FlagLoadError {
-  try {
-    fn();
-  } catch (e) {
-    expect(e).toBeInstanceOf(FlagLoadError);
-    return e as FlagLoadError;
-  }
-  throw new Error('expected FlagLoadError');
-}
 
 describe('parseManifest', () => {
   it('reads the shipped manifest', () => {

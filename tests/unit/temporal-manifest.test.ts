@@ -8,21 +8,11 @@ import { pathToFileURL } from 'node:url';
 import { afterAll, describe, expect, it } from 'vitest';
 import { FlagAvatar, FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
-import { createRejection, modelsDir } from './avatar-helpers.js';
+import { createRejection, loadError, modelsDir } from './avatar-helpers.js';
 
 const URL_ = 'https://example.test/models/temporal/manifest.json';
 const temporalDir = join(modelsDir, 'temporal');
 const shipped = JSON.parse(readFileSync(join(temporalDir, 'manifest.json'), 'utf8')) as Record<string, unknown>;
-
-function loadError(fn: () => unknown): FlagLoadError {
-  try {
-    fn();
-  } catch (e) {
-    expect(e).toBeInstanceOf(FlagLoadError);
-    return e as FlagLoadError;
-  }
-  throw new Error('expected FlagLoadError');
-}
 
 describe('parseManifest: the temporal entry', () => {
   it('reads the temporal set: its window, and the default set\'s body through body_base', () => {

@@ -169,8 +169,10 @@ def nll_only() -> Config:
 
 def temporal() -> Config:
     """The shipped model conditioned on a window of the last second of tracking (30 frames; 15 and 45
-    were no better on validation). Validation every 500 steps, as the shipped temporal run was trained."""
-    return Config(name="temporal", train=TrainConfig(eval_every=500), temporal=TemporalConfig(window=30))
+    were no better on validation), with NLL weight 0.3 (0.1 lost on validation once the condition
+    holds the window). Validation every 500 steps, as the shipped temporal run was trained."""
+    return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3),
+                  temporal=TemporalConfig(window=30))
 
 
 def tiny_temporal() -> Config:
