@@ -340,10 +340,7 @@ class Trainer:
         if stage == "flow" and self.step == 0:
             self._fit_stats()
         flow_stage = stage in ("flow", "vis_flow")
-        frozen_in_lra = [*self.model.flow.parameters()]
-        if self.model.temporal is not None:
-            frozen_in_lra += list(self.model.temporal.parameters())
-        for p in frozen_in_lra:
+        for p in self._params("flow"):
             p.requires_grad_(flow_stage)
         params = self._params(stage)
         self.opt = torch.optim.AdamW(params, lr=stage_lr(cfg, stage), weight_decay=cfg.train.weight_decay)

@@ -44,16 +44,21 @@ class MLP(nn.Module):
         return self.net((x - self.in_mean) / self.in_std)
 
 
+def rotation_mlp(in_dim: int, hidden: int, depth: int) -> MLP:
+    """An MLP to 22 local 6D rotations that starts at the rest pose (identity 6D per joint)."""
+    mlp = MLP(in_dim, NUM_JOINTS * 6, hidden, depth)
+    with torch.no_grad():
+        last = mlp.net[-1]
+        assert isinstance(last, nn.Linear)
+        last.weight.mul_(0.01)
+        last.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(NUM_JOINTS))
+    return mlp
+
+
 class Regressor(nn.Module):
     def __init__(self, hidden: int = 512, depth: int = 3) -> None:
         super().__init__()
-        self.mlp = MLP(IN_DIM, NUM_JOINTS * 6, hidden, depth)
-        # Start at the rest pose: identity 6D per joint.
-        with torch.no_grad():
-            last = self.mlp.net[-1]
-            assert isinstance(last, nn.Linear)
-            last.weight.mul_(0.01)
-            last.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(NUM_JOINTS))
+        self.mlp = rotation_mlp(IN_DIM, hidden, depth)
 
     def rotations(self, obs: Tensor, betas: Tensor) -> Tensor:
         """(B,22,3,3) local rotations."""

@@ -22,13 +22,12 @@ import torch
 from torch import Tensor, nn
 
 from flag_avatar import rotations as R
-from flag_avatar.baselines.mlp import IN_DIM, MLP, inputs
-from flag_avatar.baselines.train import Budget, _cosine
+from flag_avatar.baselines.mlp import IN_DIM, inputs, rotation_mlp
+from flag_avatar.baselines.train import Budget, _cosine, rotations_loss
 from flag_avatar.evaluate.flag import sha256_file
 from flag_avatar.evaluate.kinematics import NUM_JOINTS, load_body
 from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.kinematics import fk_of
-from flag_avatar.model.losses import pose_loss, pose_terms
 from flag_avatar.model.temporal import TemporalEncoder, Window
 from flag_avatar.paths import ROOT, display
 from flag_avatar.train import Data, batch_window, head_aligned_errors_mm, make_augment
@@ -41,12 +40,7 @@ class TemporalRegressor(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.encoder = TemporalEncoder(cfg)
-        self.mlp = MLP(IN_DIM + cfg.features, NUM_JOINTS * 6, hidden, depth)
-        with torch.no_grad():
-            last = self.mlp.net[-1]
-            assert isinstance(last, nn.Linear)
-            last.weight.mul_(0.01)
-            last.bias.copy_(torch.tensor([1.0, 0, 0, 0, 1.0, 0]).repeat(NUM_JOINTS))
+        self.mlp = rotation_mlp(IN_DIM + cfg.features, hidden, depth)
 
     def set_input_stats(self, obs: Tensor, betas: Tensor, window: Window) -> None:
         self.encoder.fit_stats(window)
@@ -96,9 +90,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
         window = batch_window(b, torch.ones(n, 2), cfg, g)
         model.train()
         rot = model.rotations(b["obs"], b["betas"], window)
-        gt_rot = R.axis_angle_to_matrix(b["pose"].reshape(-1, 22, 3))
-        pred, _ = fk(b["betas"], R.matrix_to_axis_angle(rot))
-        loss = pose_loss(pose_terms(rot, pred, gt_rot, b["joints"] - b["trans"].unsqueeze(1)), budget.w_wrist)
+        loss = rotations_loss(rot, body, b["betas"], b["pose"], b["joints"], budget.w_wrist)
         opt.zero_grad()
         loss.backward()
         opt.step()

@@ -87,7 +87,12 @@ def regressor_loss(
 ) -> Tensor:
     """The pose loss FLAG's decoded poses are trained with (`flag_avatar.model.losses.pose_terms`):
     local rotations + root-relative joints + w_wrist * head-relative wrists (metres)."""
-    rot = model.rotations(obs, betas)
+    return rotations_loss(model.rotations(obs, betas), body, betas, pose, joints, w_wrist)
+
+
+def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, joints: Tensor,
+                   w_wrist: float) -> Tensor:
+    """`regressor_loss` of predicted local rotations (B,22,3,3), whichever model predicted them."""
     gt_rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3))
     pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
     return pose_loss(pose_terms(rot, pred, gt_rot, joints), w_wrist)

@@ -9,7 +9,7 @@ from torch import Tensor
 
 from flag_avatar.baselines.temporal import TemporalRegressor
 from flag_avatar.evaluate.data import Split
-from flag_avatar.evaluate.flag import full_visibility
+from flag_avatar.evaluate.flag import batched, full_visibility
 from flag_avatar.evaluate.methods import Prediction, timed
 from flag_avatar.model.flag import FlagModel
 from flag_avatar.model.temporal import Window, clip_starts, to_current_frame, window_rows
@@ -25,29 +25,25 @@ def split_windows(full: Split, indices: np.ndarray, window: int) -> Window:
     return Window(obs, torch.ones(*rows.shape, 2), valid.to(obs.dtype))
 
 
-def _batched_windows(fn: object, window: Window, *tensors: Tensor, batch: int = 2048) -> Tensor:
-    outs = []
-    n = window.obs.shape[0]
-    for lo in range(0, n, batch):
-        sl = slice(lo, lo + batch)
-        outs.append(fn(window[sl], *(t[sl] for t in tensors)))  # type: ignore[operator]
-    return torch.cat(outs)
-
-
 def predict_flag_temporal(model: FlagModel, full: Split, split: Split, indices: np.ndarray,
                           mode: str = "mu") -> Prediction:
     """Temporal FLAG decoded at z = mu_H (or z = 0) on the frames `split` = full.take(indices)."""
-    window = split_windows(full, indices, model.window)
-    vis = full_visibility(len(split))
+    w = split_windows(full, indices, model.window)
 
-    def run(w: Window, obs: Tensor, betas: Tensor, v: Tensor) -> Tensor:
-        return model.generate(obs, betas, v, mode=mode, temporal=model.encode_window(w))  # type: ignore[arg-type]
+    def run(obs: Tensor, visible: Tensor, valid: Tensor, current: Tensor, betas: Tensor, v: Tensor) -> Tensor:
+        temporal = model.encode_window(Window(obs, visible, valid))
+        return model.generate(current, betas, v, mode=mode, temporal=temporal)  # type: ignore[arg-type]
 
-    return timed(lambda: _batched_windows(run, window, split.obs, split.betas, vis))
+    return timed(lambda: batched(run, w.obs, w.visible, w.valid, split.obs, split.betas,
+                                 full_visibility(len(split))))
 
 
 def predict_temporal_regressor(model: TemporalRegressor, full: Split, split: Split,
                                indices: np.ndarray) -> Prediction:
-    window = split_windows(full, indices, model.cfg.window)
-    return timed(lambda: _batched_windows(lambda w, o, b: model(o, b, w), window, split.obs, split.betas))
+    w = split_windows(full, indices, model.cfg.window)
+
+    def run(obs: Tensor, visible: Tensor, valid: Tensor, current: Tensor, betas: Tensor) -> Tensor:
+        return model(current, betas, Window(obs, visible, valid))
+
+    return timed(lambda: batched(run, w.obs, w.visible, w.valid, split.obs, split.betas))
 

@@ -85,15 +85,12 @@ def build_window(samples: Sequence[Sample], now_ms: float, window: int = WINDOW,
         ts = now_ms - (window - 1 - k) * step
         while i < newest and times[i + 1] <= ts + TIME_EPSILON_MS:
             i += 1
-        if times[i] > ts + TIME_EPSILON_MS:  # before the history: hold the oldest, invalid
-            out[k], vis[k] = slot_rows(frames[i], frames[i], 0.0, yaw, origin)
-        elif times[i] >= ts - TIME_EPSILON_MS or i == newest:
-            out[k], vis[k] = slot_rows(frames[i], frames[i], 0.0, yaw, origin)
-            valid[k] = 1.0
-        else:
-            w = (ts - times[i]) / (times[i + 1] - times[i])
-            out[k], vis[k] = slot_rows(frames[i], frames[i + 1], w, yaw, origin)
-            valid[k] = 1.0
+        # Before the history the oldest sample is held (invalid); on a sample, that sample; else a blend.
+        before = times[i] > ts + TIME_EPSILON_MS
+        on_sample = before or times[i] >= ts - TIME_EPSILON_MS or i == newest
+        nxt, w = (i, 0.0) if on_sample else (i + 1, (ts - times[i]) / (times[i + 1] - times[i]))
+        out[k], vis[k] = slot_rows(frames[i], frames[nxt], w, yaw, origin)
+        valid[k] = 0.0 if before else 1.0
     return out, vis, valid
 
 

@@ -27,9 +27,6 @@ class Window:
     visible: Tensor  # (B,T,2) hand flags per slot
     valid: Tensor  # (B,T) 1 where the slot holds tracking, 0 for padding before the history starts
 
-    def __getitem__(self, idx: Tensor | slice) -> Window:
-        return Window(self.obs[idx], self.visible[idx], self.valid[idx])
-
 
 def clip_starts(clip_id: Tensor) -> Tensor:
     """(N,) the first row of every row's clip. Rows of a clip are its consecutive frames, in order."""
