@@ -3,16 +3,17 @@
 // through onnxruntime-web directly (the same sessions options the library uses).
 import type * as Ort from 'onnxruntime-web';
 
+import { FlagAvatar, type SolvedPose, type SolveOptions, type TrackingInput } from '../../web/src/index.js';
+// FK is internal to the library; the profile times it on its own.
+import { forwardKinematics, restJointsFor, type SkeletonData } from '../../web/src/kinematics.js';
+import { SETTLE_WINDOW_MS, type SettleWindow, type Summary, summarize, type TimingOptions, timeIt, timeSync } from './stats.js';
+
 // Imported on first use, as the library imports its runtime: a static import would put
 // onnxruntime-web in the page's chunk, which its WASM threads then load (and fail on the DOM code).
 let ort: typeof Ort;
 async function loadOrt(): Promise<void> {
   ort ??= (await import('onnxruntime-web')) as typeof Ort;
 }
-import { FlagAvatar, type SolvedPose, type SolveOptions, type TrackingInput } from '../../web/src/index.js';
-// FK is internal to the library; the profile times it on its own.
-import { forwardKinematics, restJointsFor, type SkeletonData } from '../../web/src/kinematics.js';
-import { SETTLE_WINDOW_MS, type SettleWindow, type Summary, summarize, type TimingOptions, timeIt, timeSync } from './stats.js';
 
 export const SAMPLE_KS = [8, 32] as const;
 const POSE_DIM = 66;
@@ -236,8 +237,7 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   ort.env.wasm.numThreads = cfg.numThreads;
   const g = globalThis as { crossOriginIsolated?: boolean; navigator?: { hardwareConcurrency?: number } };
   const inp = cfg.inputs;
-  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
-  const betasOf = (f: number) => inp.betas.slice((f % inp.frames) * 10, (f % inp.frames + 1) * 10);
+  const { frames, betasOf } = benchFrames(inp);
 
   const t0 = performance.now();
   const avatar = await createBenchAvatar(cfg);
@@ -311,6 +311,13 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   };
 }
 
+/** The input frames as tracking, and frame f's betas (f wraps around). */
+function benchFrames(inp: BenchInputs): { frames: TrackingInput[]; betasOf: (f: number) => number[] } {
+  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
+  const betasOf = (f: number) => inp.betas.slice((f % inp.frames) * 10, (f % inp.frames + 1) * 10);
+  return { frames, betasOf };
+}
+
 /** The avatar every measurement uses: body-convention inputs, in-page inference on the given backend. */
 function createBenchAvatar(cfg: Pick<WorkloadConfig, 'modelBaseUrl' | 'numThreads' | 'executionProviders'>): Promise<FlagAvatar> {
   return FlagAvatar.create({
@@ -327,7 +334,7 @@ export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Sum
   await loadOrt();
   ort.env.wasm.numThreads = cfg.numThreads;
   const inp = cfg.inputs;
-  const frames = Array.from({ length: inp.frames }, (_, f) => trackingInput(inp.observation, f * 27));
+  const { frames, betasOf } = benchFrames(inp);
   const avatar = await createBenchAvatar(cfg);
   try {
     if (!avatar.temporal) throw new Error(`${cfg.modelBaseUrl}: not a temporal model set (its manifest has no "temporal" entry)`);
@@ -335,7 +342,7 @@ export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Sum
     return await timeIt(async () => {
       const f = i % inp.frames;
       const time = (i++ * 1000) / TEMPORAL_STREAM_HZ;
-      const r = await avatar.solve(frames[f], { betas: inp.betas.slice(f * 10, f * 10 + 10), seed: 1, time });
+      const r = await avatar.solve(frames[f], { betas: betasOf(f), seed: 1, time });
       if (r.status !== 'ok') throw new Error(`temporal solve ${f}: ${r.status}`);
     }, { warmup: cfg.warmup, warmupMs: cfg.warmupMs, iterations: cfg.iterations });
   } finally {

@@ -3,14 +3,14 @@ import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { expect } from 'vitest';
-import { FlagAvatar, FlagLoadError, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
+import { FlagAvatar, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
 import { FlagModels, type ModelBytes, type ModelUrls } from '../../web/src/models.js';
 
 export const modelsDir = resolve(import.meta.dirname, '../../public/models');
 export const modelBaseUrl = pathToFileURL(`${modelsDir}/`);
 
-/** The temporal model set (random-init weights, the final I/O): public/models/temporal/. */
+/** The temporal model set: public/models/temporal/. */
 export const temporalModelBaseUrl = new URL('temporal/', modelBaseUrl);
 
 const FILES: ModelUrls = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx' };
@@ -53,13 +53,13 @@ export async function createRejection<E extends Error>(options: Parameters<typeo
   return settled as E;
 }
 
-/** The FlagLoadError `fn` throws (fails the test when it throws anything else, or nothing). */
-export function loadError(fn: () => unknown): FlagLoadError {
+/** The error `fn` throws, checked to be a `type` (fails the test when it throws anything else, or nothing). */
+export function thrown<E extends Error>(fn: () => unknown, type: abstract new (...args: never[]) => E): E {
   try {
     fn();
   } catch (e) {
-    expect(e).toBeInstanceOf(FlagLoadError);
-    return e as FlagLoadError;
+    expect(e).toBeInstanceOf(type);
+    return e as E;
   }
-  throw new Error('expected FlagLoadError');
+  throw new Error(`expected a ${type.name}`);
 }

@@ -2,6 +2,7 @@ import { describe, expect, it } from 'vitest';
 import { FlagInputError } from '../../web/src/errors.js';
 import { DEVICE_STRIDE, FRAME_STRIDE, packFrame, resolveInputOptions, type TrackingInput } from '../../web/src/input.js';
 import { quaternionToMatrix } from '../../web/src/math/rotations.js';
+import { thrown } from './avatar-helpers.js';
 
 const webxr = resolveInputOptions(undefined);
 const body = resolveInputOptions({ convention: 'body' });
@@ -20,13 +21,7 @@ function pack(input: unknown, offsets = webxr): Float64Array {
 }
 
 function errorOf(fn: () => unknown): FlagInputError {
-  try {
-    fn();
-  } catch (e) {
-    expect(e).toBeInstanceOf(FlagInputError);
-    return e as FlagInputError;
-  }
-  throw new Error('expected a FlagInputError');
+  return thrown(fn, FlagInputError);
 }
 
 /** Column-major 4x4 from a row-major 3x3 and a translation. */

@@ -7,7 +7,7 @@ import { pathToFileURL } from 'node:url';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
 import { FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
-import { createRejection, loadError, modelsDir } from './avatar-helpers.js';
+import { createRejection, modelsDir, thrown } from './avatar-helpers.js';
 
 const shipped = JSON.parse(readFileSync(join(modelsDir, 'manifest.json'), 'utf8')) as Record<string, unknown>;
 const URL_ = 'https://example.test/models/manifest.json';
@@ -40,13 +40,13 @@ describe('parseManifest', () => {
     ['body_base into a subfolder', { body_base: 'other/' }, /body_base/],
     ['body_base not a string', { body_base: 1 }, /body_base/],
   ])('rejects %s, naming the manifest URL', (_label, patch, message) => {
-    const e = loadError(() => parseManifest({ ...shipped, ...patch }, URL_));
+    const e = thrown(() => parseManifest({ ...shipped, ...patch }, URL_), FlagLoadError);
     expect(e.url).toBe(URL_);
     expect(e.message).toMatch(message);
   });
 
   it('rejects non-objects', () => {
-    expect(loadError(() => parseManifest([], URL_)).message).toMatch(/expected a JSON object/);
+    expect(thrown(() => parseManifest([], URL_), FlagLoadError).message).toMatch(/expected a JSON object/);
   });
 });
 

@@ -1,4 +1,4 @@
-// A temporal model set (public/models/temporal/: random-init weights, the final I/O) end to end in Node:
+// The temporal model set (public/models/temporal/) end to end in Node:
 // solve() streams through the avatar's tracking history, causally; reset(), gaps and batch calls are
 // cold starts; sampling, the latent fit, smoothing and IK work on top; a per-frame set ignores history.
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
@@ -76,8 +76,7 @@ describe('a temporal model set through FlagAvatar (Node)', () => {
       expect(Array.from(ra[t].decoded.pose)).toEqual(Array.from(rb[t].decoded.pose));
     }
     // The later frames do differ, and the history reaches the model: frame K-1 with its 24 frames of
-    // history is not frame K-1 alone. (Random-init weights react weakly; the runs are deterministic, so
-    // any difference is the input's.)
+    // history is not frame K-1 alone. (The runs are deterministic, so any difference is the input's.)
     expect(maxDiff(ra[N - 1].latent.mu, rb[N - 1].latent.mu)).toBeGreaterThan(1e-6);
     expect(ra[K - 1].temporal).toEqual({ slots: 30, validSlots: K, restart: null });
     const [alone] = await a.solveBatch([frame(K - 1)]);

@@ -8,7 +8,7 @@ import { pathToFileURL } from 'node:url';
 import { afterAll, describe, expect, it } from 'vitest';
 import { FlagAvatar, FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/manifest.js';
-import { createRejection, loadError, modelsDir } from './avatar-helpers.js';
+import { createRejection, modelsDir, thrown } from './avatar-helpers.js';
 
 const URL_ = 'https://example.test/models/temporal/manifest.json';
 const temporalDir = join(modelsDir, 'temporal');
@@ -38,7 +38,7 @@ describe('parseManifest: the temporal entry', () => {
     ['infinite rate', { ...entry, rate: Infinity }, /temporal\.rate/],
     ['no features', { ...entry, features: 0 }, /temporal\.features must be an integer/],
   ])('rejects %s, naming the manifest URL', (_label, temporal, message) => {
-    const e = loadError(() => parseManifest({ ...shipped, temporal }, URL_));
+    const e = thrown(() => parseManifest({ ...shipped, temporal }, URL_), FlagLoadError);
     expect(e.url).toBe(URL_);
     expect(e.message).toMatch(/^.*invalid manifest: /);
     expect(e.message).toMatch(message);
@@ -46,7 +46,7 @@ describe('parseManifest: the temporal entry', () => {
 
   it('rejects a temporal entry without temporal.onnx in files', () => {
     const files = (shipped.files as { name: string }[]).filter((f) => f.name !== 'temporal.onnx');
-    expect(loadError(() => parseManifest({ ...shipped, files }, URL_)).message).toMatch(/files does not list temporal\.onnx/);
+    expect(thrown(() => parseManifest({ ...shipped, files }, URL_), FlagLoadError).message).toMatch(/files does not list temporal\.onnx/);
   });
 });
 

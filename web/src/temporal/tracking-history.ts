@@ -119,16 +119,12 @@ export class TrackingHistory {
       while (i < newest && this.time(i + 1) <= ts + TIME_EPSILON_MS) i++;
       const ti = this.time(i);
       const po = this.physical(i) * FRAME_STRIDE;
-      if (ti > ts + TIME_EPSILON_MS) {
-        // Before the history: hold the oldest sample, invalid.
-        writeSlot(this.frames, po, this.frames, po, 0, cf, false, out, b, k);
-      } else if (ti >= ts - TIME_EPSILON_MS || i === newest) {
-        writeSlot(this.frames, po, this.frames, po, 0, cf, true, out, b, k);
-      } else {
-        const tn = this.time(i + 1);
-        const w = (ts - ti) / (tn - ti);
-        writeSlot(this.frames, po, this.frames, this.physical(i + 1) * FRAME_STRIDE, w, cf, true, out, b, k);
-      }
+      // Before the history the oldest sample is held (invalid); on a sample, that sample; else a blend.
+      const before = ti > ts + TIME_EPSILON_MS;
+      const onSample = before || ti >= ts - TIME_EPSILON_MS || i === newest;
+      const next = onSample ? po : this.physical(i + 1) * FRAME_STRIDE;
+      const w = onSample ? 0 : (ts - ti) / (this.time(i + 1) - ti);
+      writeSlot(this.frames, po, this.frames, next, w, cf, !before, out, b, k);
     }
   }
 
