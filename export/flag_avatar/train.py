@@ -470,7 +470,7 @@ class Trainer:
             mode = self.model.flow.inverse(ctx.new_zeros(ctx.shape[0], 66), ctx)[0]
             terms = decoded_pose_terms(self.fk, batch["betas"], mode, pose, batch["joints"])
             parts.update({f"mode_{k}": v for k, v in terms.items()})
-            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist)
+            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints)
         return parts, loss
 
     def _lra_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, progress: float,
@@ -497,7 +497,7 @@ class Trainer:
                 + tc.w_lra_mu * parts["lra_mu"])
         if "lra_joints" in parts:
             decoded = {"rot": parts["lra_pose"], "joints": parts["lra_joints"], "wrist": parts["lra_wrist"]}
-            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist)
+            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist, tc.w_joints)
         else:
             loss = loss + tc.w_lra_pose * parts["lra_pose"]
         return parts, loss

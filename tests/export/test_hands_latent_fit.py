@@ -1,5 +1,14 @@
+from dataclasses import replace
+
+import pytest
 import torch
-from flag_avatar.hands.fixtures import CONFIG, SyntheticDecoder, latent_fit_vectors, post_process_vectors
+from flag_avatar.hands.fixtures import (
+    CONFIG,
+    REGION,
+    SyntheticDecoder,
+    latent_fit_vectors,
+    post_process_vectors,
+)
 from flag_avatar.hands.latent_fit import (
     LatentFitConfig,
     fit_latent,
@@ -22,6 +31,9 @@ def test_golden_vectors_are_current(fixture_json):
     assert stored["steps"] == fresh["steps"]
     for key in ("z0", "z", "pose", "energy_start", "energy_end", "residual_at_z0", "observation"):
         torch.testing.assert_close(torch.tensor(stored[key]), torch.tensor(fresh[key]), atol=1e-9, rtol=1e-9)
+    for key in ("mu", "log_sigma", "z", "energy_end"):
+        torch.testing.assert_close(torch.tensor(stored["region"][key]), torch.tensor(fresh["region"][key]),
+                                   atol=1e-9, rtol=1e-9)
 
 
 def test_post_process_golden_vectors_are_current(fixture_json):
@@ -85,6 +97,38 @@ def test_hidden_hands_do_not_enter_the_residual(fixture_json):
 
 def test_zero_iterations_change_nothing(fixture_json):
     rest, obs, vis, z0 = _inputs(fixture_json("latent-fit.json"))
-    res = fit_latent(SyntheticDecoder(), rest, obs, vis, z0, LatentFitConfig(iterations=0))
+    res = fit_latent(SyntheticDecoder(), rest, obs, vis, z0, replace(CONFIG, iterations=0))
     torch.testing.assert_close(res.z, z0.float().double())
     torch.testing.assert_close(res.energy_end, res.energy_start)
+
+
+def test_region_prior_of_n0i_is_the_origin_prior(fixture_json):
+    rest, obs, vis, z0 = _inputs(fixture_json("latent-fit.json"))
+    dec = SyntheticDecoder()
+    origin = fit_latent(dec, rest, obs, vis, z0, CONFIG)
+    region = fit_latent(dec, rest, obs, vis, z0, REGION, prior_mean=torch.zeros_like(z0),
+                        prior_std=torch.ones_like(z0))
+    torch.testing.assert_close(region.z, origin.z, atol=1e-12, rtol=0)
+    torch.testing.assert_close(region.energy_end, origin.energy_end, atol=1e-9, rtol=1e-12)
+
+
+def test_region_prior_holds_the_confident_dimensions(fixture_json):
+    """Dimensions the region is sure of (small sigma) stay near its mean; the others are free to reach."""
+    rest, obs, vis, z0 = _inputs(fixture_json("latent-fit.json"))
+    dec = SyntheticDecoder()
+    std = torch.ones_like(z0)
+    std[:, :33] = 0.05
+    res = fit_latent(dec, rest, obs, vis, z0, replace(REGION, iterations=8), prior_mean=z0, prior_std=std)
+    tracked = (vis > 0.5).any(-1)
+    moved = (res.z - z0)[tracked].abs()
+    assert float(moved[:, :33].mean()) < 0.2 * float(moved[:, 33:].mean())
+    assert bool((res.energy_end[tracked] < res.energy_start[tracked]).all())
+
+
+def test_the_prior_and_its_arguments_must_agree(fixture_json):
+    rest, obs, vis, z0 = _inputs(fixture_json("latent-fit.json"))
+    with pytest.raises(ValueError, match="needs prior_mean"):
+        fit_latent(SyntheticDecoder(), rest, obs, vis, z0, REGION)
+    with pytest.raises(ValueError, match="takes no prior_mean"):
+        fit_latent(SyntheticDecoder(), rest, obs, vis, z0, CONFIG, prior_mean=z0,
+                   prior_std=torch.ones_like(z0))

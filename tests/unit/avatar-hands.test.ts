@@ -68,6 +68,22 @@ describe('solve() fit, smoothing and sample continuity', () => {
     await expect(avatar.solve(reach, { fit: 'latent', latentFit: { sigmaPosition: 0 } })).rejects.toMatchObject({ field: 'options.latentFit.sigmaPosition' });
   });
 
+  it("prior 'region' leaves the legs nearer the model's pose than the flow's N(0, I) does, wrists as close", async () => {
+    const reach: TrackingInput = { ...standing, leftHand: { position: [0.05, 1.3, -0.8], quaternion: [0, 0, 0, 1] } };
+    const none = ok(await avatar.solve(reach));
+    const legMove = (r: SolvedPose) => {
+      let s = 0;
+      for (const j of [1, 2, 4, 5, 7, 8, 10, 11]) for (let k = 0; k < 3; k++) s += (r.joints[j * 3 + k] - none.joints[j * 3 + k]) ** 2;
+      return Math.sqrt(s / 8);
+    };
+    const region = ok(await avatar.solve(reach, { fit: 'latent', latentFit: { iterations: 3, prior: 'region' } }));
+    const origin = ok(await avatar.solve(reach, { fit: 'latent', latentFit: { iterations: 3, prior: 'origin' } }));
+    expect(region.fit.latent && origin.fit.latent).toBe(true);
+    expect(legMove(region)).toBeLessThan(legMove(origin));
+    expect(region.fit.wristDistance.left ?? 1).toBeLessThan(0.5 * (none.fit.wristDistance.left ?? 0));
+    await expect(avatar.solve(reach, { fit: 'latent', latentFit: { prior: 'normal' as never } })).rejects.toMatchObject({ field: 'options.latentFit.prior' });
+  });
+
   it('warm start: a held pose keeps improving frame after frame from the previous fit', async () => {
     avatar.resetSmoothing();
     const reach: TrackingInput = { ...standing, rightHand: { position: [0.6, 1.35, -0.75], quaternion: [0, 0, 0, 1] } };

@@ -9,7 +9,8 @@ interface FitOutcome {
 }
 
 interface Fixture extends FitOutcome {
-  config: { iterations: number; sigma_position: number; sigma_rotation: number; damping: number; step: number; jacobian_reuse: number };
+  config: { iterations: number; sigma_position: number; sigma_rotation: number; damping: number; step: number; jacobian_reuse: number; prior: 'origin' | 'region' };
+  default_prior: string;
   parents: number[];
   rest: number[];
   decoder: { w1: number[]; b1: number[]; w2: number[]; b2: number[]; hidden: number };
@@ -23,6 +24,7 @@ interface Fixture extends FitOutcome {
   jacobian_age: number[];
   plain: FitOutcome;
   next_frame: FitOutcome & { observation: number[][]; energy_start: number[]; jacobian_age: number[] };
+  region: FitOutcome & { mu: number[][]; log_sigma: number[][]; energy_start: number[] };
 }
 
 const fx = loadFixture<Fixture>('latent-fit.json');
@@ -58,6 +60,7 @@ const options = {
   damping: fx.config.damping,
   step: fx.config.step,
   jacobianReuse: fx.config.jacobian_reuse,
+  prior: fx.config.prior,
 };
 
 function expectOutcome(res: { z: Float32Array; steps: Uint8Array; energyEnd: Float64Array }, want: FitOutcome): void {
@@ -69,8 +72,22 @@ function expectOutcome(res: { z: Float32Array; steps: Uint8Array; energyEnd: Flo
 }
 
 describe('latent fit, parity with the Python reference (tests/fixtures/latent-fit.json)', () => {
-  it('uses the same defaults as the reference fixture except the iteration count it was written with', () => {
-    expect({ ...LATENT_FIT_DEFAULTS, iterations: fx.config.iterations }).toEqual(options);
+  it('uses the same defaults as the reference fixture except the iteration count and prior it was written with', () => {
+    expect({ ...LATENT_FIT_DEFAULTS, iterations: fx.config.iterations, prior: fx.config.prior }).toEqual(options);
+    expect(LATENT_FIT_DEFAULTS.prior).toBe(fx.default_prior);
+  });
+
+  it("measures z against the LRA's region with prior 'region' as the reference does", async () => {
+    const withRegion = frames.map((f, i) => ({ ...f, region: { mu: fx.region.mu[i], logSigma: fx.region.log_sigma[i] } }));
+    const res = await fitLatent(decode, fx.parents, withRegion, Float32Array.from(fx.z0.flat()), { ...options, prior: 'region' });
+    expectOutcome(res, fx.region);
+    fx.region.energy_start.forEach((e, i) => expect(res.energyStart[i]).toBeCloseTo(e, 2));
+    // A different end from the origin prior's: the prior really entered.
+    expect(Array.from(res.z.subarray(0, 66))).not.toEqual(fx.z[0].map((v) => Math.fround(v)));
+  });
+
+  it("refuses prior 'region' without a frame's region", async () => {
+    await expect(fitLatent(decode, fx.parents, frames, Float32Array.from(fx.z0.flat()), { ...options, prior: 'region' })).rejects.toThrow(/frames\[0\]\.region/);
   });
 
   it('computes the same observation residual', () => {

@@ -4,7 +4,7 @@
 // from avatar.ts, which only calls prepare() and finish().
 import { FlagInputError } from './errors.js';
 import type { FitWarmStart } from './engine.js';
-import { LATENT_FIT_DEFAULTS, type LatentFitOptions, MAX_FIT_ITERATIONS, MAX_JACOBIAN_REUSE, RESIDUAL_ROWS } from './fit/index.js';
+import { LATENT_FIT_DEFAULTS, LATENT_FIT_PRIORS, type LatentFitOptions, MAX_FIT_ITERATIONS, MAX_JACOBIAN_REUSE, RESIDUAL_ROWS } from './fit/index.js';
 import { reachWrists, type WristGoal } from './ik/index.js';
 import { DEVICE_STRIDE, describe } from './input.js';
 import { LEFT_WRIST_JOINT, POSE_DIM, RIGHT_WRIST_JOINT, type SkeletonData } from './kinematics.js';
@@ -53,8 +53,8 @@ export interface FitReport {
   /** The latent fit ran (it needs at least one tracked hand). */
   readonly latent: boolean;
   /**
-   * The fit's objective 0.5|r|^2 + 0.5|z|^2 where it started (mu_H or the previous frame's z) and where
-   * it ended; null without a fit.
+   * The fit's objective 0.5|r|^2 + 0.5|u|^2 (u: z against the fit's prior) where it started (mu_H or the
+   * previous frame's z) and where it ended; null without a fit.
    */
   readonly latentEnergy: { readonly start: number; readonly end: number } | null;
   /**
@@ -107,6 +107,9 @@ function readLatentFit(o: LatentFitOptions | undefined): Required<LatentFitOptio
   }
   if (!Number.isInteger(r.jacobianReuse) || r.jacobianReuse < 0 || r.jacobianReuse > MAX_JACOBIAN_REUSE) {
     throw new FlagInputError('options.latentFit.jacobianReuse', `expected an integer in [0, ${MAX_JACOBIAN_REUSE}], got ${describe(r.jacobianReuse)}`);
+  }
+  if (!LATENT_FIT_PRIORS.includes(r.prior)) {
+    throw new FlagInputError('options.latentFit.prior', `expected one of ${LATENT_FIT_PRIORS.map((p) => `'${p}'`).join(', ')}, got ${describe(r.prior)}`);
   }
   return r;
 }

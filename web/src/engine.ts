@@ -240,7 +240,7 @@ export class Engine {
     let fit: LatentFitResult | null = null;
     if (req.fit) {
       const warm = req.fit.warmStart;
-      fit = await this.fitMain(req.fit, cond, req.betas, warm?.z ?? mainZ, warm ?? undefined);
+      fit = await this.fitMain(req.fit, cond, req.betas, mu, logSigma, warm?.z ?? mainZ, warm ?? undefined);
       mainZ.set(fit.z);
       fitDamping.set(fit.damping);
       fitJacobian = fit.jacobian;
@@ -338,11 +338,12 @@ export class Engine {
     return out;
   }
 
-  private fitMain(fit: NonNullable<SolveRequest['fit']>, cond: Condition, betas: Float64Array, z0: Float32Array, warm?: LatentFitWarmStart): Promise<LatentFitResult> {
+  private fitMain(fit: NonNullable<SolveRequest['fit']>, cond: Condition, betas: Float64Array, mu: Float32Array, logSigma: Float32Array, z0: Float32Array, warm?: LatentFitWarmStart): Promise<LatentFitResult> {
     const frames = Array.from({ length: cond.batch }, (_, i) => {
       const rest = new Float64Array(POSE_DIM);
       restJointsFor(this.skeleton, betas, i * NUM_BETAS, rest);
-      return { observation: cond.observation.subarray(i * 27, (i + 1) * 27), handVisible: cond.handVisible.subarray(i * 2, i * 2 + 2), rest };
+      const region = { mu: mu.subarray(i * POSE_DIM, (i + 1) * POSE_DIM), logSigma: logSigma.subarray(i * POSE_DIM, (i + 1) * POSE_DIM) };
+      return { observation: cond.observation.subarray(i * 27, (i + 1) * 27), handVisible: cond.handVisible.subarray(i * 2, i * 2 + 2), rest, region };
     });
     const decode = (zz: Float32Array, rows: number) => this.models.decode(zz, repeatCondition(cond, rows));
     return fitLatent(decode, this.skeleton.parents, frames, z0, fit.options, warm);

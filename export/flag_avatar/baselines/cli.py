@@ -49,6 +49,7 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--source-balance", type=float, default=0.0,
                    help="frame sampling weight (frames of its source)^-x, as FLAG's train.source_balance")
     t.add_argument("--w-wrist", type=float, default=3.0, help="wrist weight of the pose loss (as FLAG's)")
+    t.add_argument("--w-joints", type=float, default=1.0, help="joint weight of the pose loss (as FLAG's)")
     t.add_argument("--val-split", default="val", help="split for step and grid selection")
     t.add_argument("--val-frames", type=int, default=4096, help="evenly spaced validation frames")
     t.add_argument("--eval-every", type=int, default=500)
@@ -99,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
     for hidden, depth, wd, aug in grid:
         budget = Budget(minutes=args.minutes, max_steps=args.max_steps, batch=args.batch, seed=args.seed,
                         hidden=hidden, depth=depth, weight_decay=wd, w_wrist=args.w_wrist,
+                        w_joints=args.w_joints,
                         eval_every=args.eval_every, source_balance=args.source_balance)
         augment = make_augment(body, TrainConfig()) if aug == "on" else None
         print(f"training mlp_regressor (hidden {hidden}, depth {depth}, weight decay {wd:g}, augment {aug}) "

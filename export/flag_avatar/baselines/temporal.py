@@ -90,7 +90,8 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
         window = batch_window(b, torch.ones(n, 2), cfg, g)
         model.train()
         rot = model.rotations(b["obs"], b["betas"], window)
-        loss = rotations_loss(rot, body, b["betas"], b["pose"], b["joints"], budget.w_wrist)
+        loss = rotations_loss(rot, body, b["betas"], b["pose"], b["joints"], budget.w_wrist,
+                              budget.w_joints)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -109,7 +110,8 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
     info = {"steps": total, "selected_step": best["step"], "val_mpjpe_mm": round(best["mpjpe_mm"], 2),
             "val_curve": curve, "seconds": round(time.perf_counter() - t0, 1), "batch": budget.batch,
             "hidden": budget.hidden, "depth": budget.depth, "w_wrist": budget.w_wrist,
-            "source_balance": budget.source_balance, "augment": augment is not None,
+            "w_joints": budget.w_joints, "source_balance": budget.source_balance,
+            "augment": augment is not None,
             "final_loss": float(sum(losses[-100:]) / max(1, len(losses[-100:])))}
     return model, info
 
@@ -147,6 +149,7 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--val-frames", type=int, default=4096)
     t.add_argument("--source-balance", type=float, default=0.5)
     t.add_argument("--w-wrist", type=float, default=3.0)
+    t.add_argument("--w-joints", type=float, default=1.0, help="joint weight of the pose loss (as FLAG's)")
     t.add_argument("--hidden", type=int, default=1024, help="as the shipped per-frame regressor")
     t.add_argument("--depth", type=int, default=3)
     t.add_argument("--batch", type=int, default=256)
@@ -163,8 +166,8 @@ def main(args: argparse.Namespace) -> int:
     data = Data.load(args.data, args.val_frames, torch.device("cpu"), args.source_balance, args.window)
     body = load_body(args.body)
     budget = Budget(max_steps=args.max_steps, eval_every=args.eval_every, source_balance=args.source_balance,
-                    w_wrist=args.w_wrist, seed=args.seed, hidden=args.hidden, depth=args.depth,
-                    batch=args.batch)
+                    w_wrist=args.w_wrist, w_joints=args.w_joints, seed=args.seed, hidden=args.hidden,
+                    depth=args.depth, batch=args.batch)
     augment = make_augment(body, TrainConfig()) if args.augment == "on" else None
     model, info = train_temporal_regressor(data, body, budget, cfg, augment)
     meta = {"data": display(args.data), "window": args.window, "regressor": info,

@@ -45,6 +45,7 @@ class Budget:
     depth: int = 3
     weight_decay: float = 0.0
     w_wrist: float = 3.0  # as FLAG's pose loss
+    w_joints: float = 1.0
     eval_every: int = 500  # validation for the regressor's step selection
     source_balance: float = 0.0  # as FLAG's train.source_balance: frame weight (frames of its source)^-x
 
@@ -83,19 +84,19 @@ def _cosine(opt: torch.optim.Optimizer, base: float, i: int, total: int) -> None
 
 def regressor_loss(
     model: Regressor, body: Kinematics, obs: Tensor, betas: Tensor, pose: Tensor, joints: Tensor,
-    w_wrist: float = 3.0,
+    w_wrist: float = 3.0, w_joints: float = 1.0,
 ) -> Tensor:
     """The pose loss FLAG's decoded poses are trained with (`flag_avatar.model.losses.pose_terms`):
-    local rotations + root-relative joints + w_wrist * head-relative wrists (metres)."""
-    return rotations_loss(model.rotations(obs, betas), body, betas, pose, joints, w_wrist)
+    local rotations + w_joints * root-relative joints + w_wrist * head-relative wrists (metres)."""
+    return rotations_loss(model.rotations(obs, betas), body, betas, pose, joints, w_wrist, w_joints)
 
 
 def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, joints: Tensor,
-                   w_wrist: float) -> Tensor:
+                   w_wrist: float, w_joints: float = 1.0) -> Tensor:
     """`regressor_loss` of predicted local rotations (B,22,3,3), whichever model predicted them."""
     gt_rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3))
     pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
-    return pose_loss(pose_terms(rot, pred, gt_rot, joints), w_wrist)
+    return pose_loss(pose_terms(rot, pred, gt_rot, joints), w_wrist, w_joints)
 
 
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:
@@ -140,7 +141,8 @@ def train_regressor(
         if augment is not None:
             b = augment(b, g)
         model.train()
-        loss = regressor_loss(model, body, b["obs"], b["betas"], b["pose"], b["joints"], budget.w_wrist)
+        loss = regressor_loss(model, body, b["obs"], b["betas"], b["pose"], b["joints"], budget.w_wrist,
+                              budget.w_joints)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -160,7 +162,7 @@ def train_regressor(
         "steps": total, "final_loss": float(np.mean(losses[-100:])), "batch": budget.batch,
         "seconds": round(time.perf_counter() - t0, 1), "augment": augment is not None,
         "hidden": budget.hidden, "depth": budget.depth, "weight_decay": budget.weight_decay,
-        "source_balance": budget.source_balance,
+        "source_balance": budget.source_balance, "w_wrist": budget.w_wrist, "w_joints": budget.w_joints,
     }
     if val is not None:
         info.update(selected_step=best["step"], val_mpjpe_mm=round(best["mpjpe_mm"], 2), val_curve=curve)

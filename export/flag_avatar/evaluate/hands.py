@@ -53,8 +53,9 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
     n = len(split)
     vis = full_visibility(n)
     with torch.no_grad():
-        mu = flag_latent_mu(model, split, vis)[0].double()
+        mu, log_sigma = (t.double() for t in flag_latent_mu(model, split, vis))
         rest = body.rest_joints(split.betas).double()
+    region = cfg.prior == "region"
     z = torch.zeros(n, mu.shape[1], dtype=torch.float64)
     damping = torch.full((n,), cfg.damping, dtype=torch.float64)
     pose = torch.zeros(n, mu.shape[1], dtype=torch.float64)
@@ -79,7 +80,8 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
                 return model.generate(rows.reshape(b * k, d), rep(obs), rep(betas), rep(v)).reshape(b, k, d)
 
         run = run_of[idx]
-        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0, jac[run], a0)
+        res = fit_latent(decode, rest[idx], obs, v, z0, cfg, d0, jac[run], a0,
+                         mu[idx] if region else None, log_sigma[idx].exp() if region else None)
         z[idx], damping[idx], pose[idx] = res.z, res.damping, res.pose
         jac[run], age[idx] = res.jacobian, res.jacobian_age
     return pose.float()

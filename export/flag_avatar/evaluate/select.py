@@ -3,6 +3,10 @@ figures training configurations and baselines are chosen by (root-relative cm, l
 
 python -m flag_avatar.evaluate.select --flag RUN/model.pt OTHER/model.pt
     --regressor export/weights/baselines.pt
+python -m flag_avatar.evaluate.select --flag export/weights/flag.pt --fit default prior=region,iterations=3
+
+`--fit` adds, for each per-frame FLAG, the library's latent fit (flag_mu_fit_latent) with the given
+LatentFitConfig fields, streamed over each window's frames in order as the evaluation streams them.
 
 Frames are picked as the evaluation picks them (windows of consecutive frames, seed 0), from the
 validation split unless --split says otherwise, so the test split stays unseen until the choice is made.
@@ -11,16 +15,19 @@ validation split unless --split says otherwise, so the test split stays unseen u
 from __future__ import annotations
 
 import argparse
+import ast
+from dataclasses import fields, replace
 from pathlib import Path
 
 import torch
 
 from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
-from flag_avatar.evaluate import methods, temporal
+from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.data import load_split, select_frames
 from flag_avatar.evaluate.flag import load_flag
 from flag_avatar.evaluate.kinematics import load_body
+from flag_avatar.hands.latent_fit import LatentFitConfig
 from flag_avatar.model.flag import FlagModel
 from flag_avatar.paths import ROOT, display
 
@@ -34,6 +41,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--regressor", type=Path, nargs="*", default=[], help="baseline files with a regressor")
     p.add_argument("--temporal-regressor", type=Path, nargs="*", default=[],
                    help="temporal regressor files (python -m flag_avatar.baselines temporal)")
+    p.add_argument("--fit", nargs="*", default=[], metavar="FIELD=VALUE,...",
+                   help="latent fit settings to try ('default': LatentFitConfig as shipped)")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="val")
     p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
@@ -44,8 +53,28 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def fit_config(spec: str) -> LatentFitConfig:
+    """'default' or 'field=value,...' (values as Python literals, bare words as strings)."""
+    cfg = LatentFitConfig()
+    if spec == "default":
+        return cfg
+    known = {f.name for f in fields(LatentFitConfig)}
+    changes: dict[str, object] = {}
+    for item in spec.split(","):
+        key, sep, raw = item.partition("=")
+        if not sep or key not in known:
+            raise SystemExit(f"error: --fit {spec!r}: expected field=value with a field of LatentFitConfig "
+                             f"({', '.join(sorted(known))})")
+        try:
+            changes[key] = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            changes[key] = raw
+    return replace(cfg, **changes)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    fits = [(spec, fit_config(spec)) for spec in args.fit]
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     full = load_split(args.data, args.split)
@@ -80,6 +109,9 @@ def main(argv: list[str] | None = None) -> int:
             continue
         row(display(path), "z = mu_H", methods.predict_flag_mu(model, split))
         row(display(path), "z = 0", methods.predict_flag_zero(model, split))
+        for spec, cfg in fits:
+            pose = hands.fit_latent_stream(model, body, split, cfg)
+            row(display(path), f"fit {spec}", methods.Prediction(pose, None, 0.0))
     return 0
 
 

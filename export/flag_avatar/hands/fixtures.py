@@ -22,7 +22,8 @@ from flag_avatar.hands.one_euro import OneEuroParams, one_euro_step
 from flag_avatar.model.kinematics import PARENTS, SimpleSkeleton, forward_kinematics
 
 HIDDEN = 16
-CONFIG = LatentFitConfig(iterations=4)
+CONFIG = LatentFitConfig(iterations=4, prior="origin")
+REGION = replace(CONFIG, prior="region")
 
 
 class SyntheticDecoder:
@@ -63,6 +64,10 @@ def latent_fit_vectors(seed: int = 0) -> dict:
     obs_next = obs.clone()
     obs_next[:, 1:, 6:9] += 0.02 * torch.randn(n, 2, 3, generator=g, dtype=torch.float64) * vis[..., None]
     warm = fit_latent(dec, rest, obs_next, vis, res.z, CONFIG, res.damping, res.jacobian, res.jacobian_age)
+    # The LRA's region as the prior: a mean near the truth, per-dimension sigmas between e^-1.5 and e^0.5.
+    mu = (z_true + 0.3 * torch.randn(n, 66, generator=g, dtype=torch.float64)).float().double()
+    log_sigma = (-1.5 + 2.0 * torch.rand(n, 66, generator=g, dtype=torch.float64)).float().double()
+    region = fit_latent(dec, rest, obs, vis, z0, REGION, prior_mean=mu, prior_std=log_sigma.exp())
     return {
         "about": "latent fit (web/src/fit, flag_avatar.hands.latent_fit) on a synthetic decoder; "
         "regenerate with python -m flag_avatar.hands.fixtures",
@@ -73,7 +78,9 @@ def latent_fit_vectors(seed: int = 0) -> dict:
             "damping": CONFIG.damping,
             "step": CONFIG.step,
             "jacobian_reuse": CONFIG.jacobian_reuse,
+            "prior": CONFIG.prior,
         },
+        "default_prior": LatentFitConfig().prior,
         "parents": list(PARENTS),
         "rest": rest[0].reshape(-1).tolist(),
         "decoder": {
@@ -107,6 +114,15 @@ def latent_fit_vectors(seed: int = 0) -> dict:
             "energy_start": warm.energy_start.tolist(),
             "energy_end": warm.energy_end.tolist(),
             "jacobian_age": warm.jacobian_age.tolist(),
+        },
+        "region": {
+            "about": "prior N(mu, exp(log_sigma)^2) instead of N(0, I), from z0",
+            "mu": mu.tolist(),
+            "log_sigma": log_sigma.tolist(),
+            "z": region.z.tolist(),
+            "steps": region.steps.tolist(),
+            "energy_start": region.energy_start.tolist(),
+            "energy_end": region.energy_end.tolist(),
         },
     }
 

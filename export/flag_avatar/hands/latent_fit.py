@@ -1,10 +1,14 @@
 """Latent-space fitting (paper Eq. 10) as the browser runs it, the reference for web/src/fit.
 
-Minimise over z, per frame, E(z) = 0.5 |r(g(z; c))|^2 + 0.5 |z|^2 with r the weighted head/hand residual
-of the decoded pose. Each Levenberg-Marquardt round decodes the candidate z + dz and its forward
-difference neighbours z + dz + h e_k in one batch; the candidate is taken when it lowers E (damping / 10)
-and refused otherwise (damping x 10, a shorter step from the Jacobian already at hand). The step solves
-(J^T J + (1 + lambda) I) dz = -(J^T r + z). Candidates are rounded to float32, as the ONNX flow sees them.
+Minimise over z, per frame, E(z) = 0.5 |r(g(z; c))|^2 + 0.5 |u|^2 with r the weighted head/hand residual
+of the decoded pose and u = (z - m) / s the latent measured against a prior N(m, diag(s^2)): the flow's
+N(0, I) as in the paper (`prior="origin"`), or the LRA's region N(mu_H, Sigma_H) of this frame
+(`prior="region"`), which keeps what the trackers do not see where the model put it. Each
+Levenberg-Marquardt round decodes the candidate z + dz and its forward difference neighbours z + dz + h e_k
+in one batch; the candidate is taken when it lowers E (damping / 10) and refused otherwise (damping x 10,
+a shorter step from the Jacobian already at hand). The step solves
+(J_u^T J_u + (1 + lambda) I) du = -(J_u^T r + u) with J_u = J diag(s), dz = s du. Candidates are rounded
+to float32, as the ONNX flow sees them.
 
 In a stream the Jacobian changes little from one frame to the next, and computing it is 66 of the 67 rows
 each round decodes. So a frame may start from the previous frame's Jacobian (`jacobian0`, at most
@@ -17,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import Tensor
@@ -37,12 +42,17 @@ BatchDecode = Callable[[Tensor], Tensor]
 class LatentFitConfig:
     iterations: int = 2
     sigma_position: float = 0.01  # metres
-    sigma_rotation: float = 0.5  # 6D units; 0.1 bent the body to the trackers' orientations (validation)
+    # 6D units. With the origin prior 0.1 bent the body to the trackers' orientations; with the region
+    # prior validation liked 0.3 best (full body 5.01 / 4.97 / 4.99 cm at 0.2 / 0.3 / 0.5).
+    sigma_rotation: float = 0.3
     damping: float = 0.1  # initial lambda
     step: float = 0.01  # finite-difference step in z
     # Frames a Jacobian may serve (secant-updated) after the one whose finite differences computed it;
     # 0 renews it by finite differences in every round, the plain Levenberg-Marquardt.
     jacobian_reuse: int = 4
+    # "region" won on validation (sigma_rotation 0.5): 4.99 cm full body against 5.07 for "origin" and
+    # 5.06 for z = mu_H alone.
+    prior: Literal["origin", "region"] = "region"
 
 
 @dataclass
@@ -86,11 +96,20 @@ def fit_latent(
     damping0: Tensor | None = None,
     jacobian0: Tensor | None = None,
     age0: Tensor | None = None,
+    prior_mean: Tensor | None = None,
+    prior_std: Tensor | None = None,
 ) -> LatentFitResult:
     """Fits every frame with a tracked hand; frames without one keep z0. Float64 throughout. `damping0`
     (B,) continues a previous frame's damping (warm start), default `cfg.damping`; `jacobian0` (B,24,66)
-    and `age0` (B,) its Jacobian and that Jacobian's age (a negative age: none carried)."""
+    and `age0` (B,) its Jacobian and that Jacobian's age (a negative age: none carried). `prior_mean` and
+    `prior_std` (B,66), the LRA's mu_H and sigma_H, are needed by `cfg.prior="region"` and refused by
+    "origin"."""
     n, d = z0.shape
+    if (cfg.prior == "region") != (prior_mean is not None and prior_std is not None):
+        raise ValueError(f"fit_latent: prior {cfg.prior!r} " + (
+            "needs prior_mean and prior_std" if cfg.prior == "region" else "takes no prior_mean / prior_std"))
+    m = torch.zeros(n, d, dtype=torch.float64) if prior_mean is None else prior_mean.double()
+    s = torch.ones(n, d, dtype=torch.float64) if prior_std is None else prior_std.double()
     rest, obs, vis = rest.double(), obs.double(), vis.double()
     active = (vis > 0.5).any(-1)
     z = _f32(z0.double())
@@ -129,7 +148,7 @@ def fit_latent(
             rep(rest, k), out.reshape(n * k, d), rep(obs, k), rep(vis, k), cfg
         ).reshape(n, k, -1)
         r0 = res[:, 0]
-        e = 0.5 * r0.square().sum(-1) + 0.5 * cand.square().sum(-1)
+        e = 0.5 * r0.square().sum(-1) + 0.5 * ((cand - m) / s).square().sum(-1)
         if it == 0:
             energy_start = e.clone()
             accept = torch.ones(n, dtype=torch.bool)
@@ -154,11 +173,12 @@ def fit_latent(
         has_step = torch.zeros(n, dtype=torch.bool)
         if last:
             break
-        grad = z + (jac.transpose(1, 2) @ r_at[..., None])[..., 0]
+        ju = jac * s[:, None, :]
+        grad = (z - m) / s + (ju.transpose(1, 2) @ r_at[..., None])[..., 0]
         a = (1 + lam)[:, None, None]
-        dual = jac @ jac.transpose(1, 2) + a * torch.eye(RESIDUAL_ROWS, dtype=torch.float64)
-        y = torch.linalg.solve(dual, (jac @ grad[..., None]))
-        step = -(grad - (jac.transpose(1, 2) @ y)[..., 0]) / a[..., 0]
+        dual = ju @ ju.transpose(1, 2) + a * torch.eye(RESIDUAL_ROWS, dtype=torch.float64)
+        y = torch.linalg.solve(dual, (ju @ grad[..., None]))
+        step = -s * (grad - (ju.transpose(1, 2) @ y)[..., 0]) / a[..., 0]
         has_step = active.clone()
     return LatentFitResult(
         z=z, pose=pose, steps=steps, energy_start=energy_start, energy_end=energy, damping=lam,

@@ -98,6 +98,7 @@ class TrainConfig:
     # Pose loss (flow mode and LRA decoding): local rotations + root-relative joints (m) + w_wrist *
     # head-relative wrists (m). 10 beat 3 on validation for the whole body, not only the wrists.
     w_wrist: float = 10.0
+    w_joints: float = 1.0  # of the root-relative joints (m); rotations are about 3x their size at start
     w_mjp: float = 1.0
     w_rec: float = 1.0
     w_lra_nll: float = 1.0  # lra_nll is already per dimension

@@ -71,8 +71,8 @@ def pose_terms(pred_rot: Tensor, pred_joints: Tensor, true_rot: Tensor,
     }
 
 
-def pose_loss(terms: dict[str, Tensor], w_wrist: float) -> Tensor:
-    return terms["rot"] + terms["joints"] + w_wrist * terms["wrist"]
+def pose_loss(terms: dict[str, Tensor], w_wrist: float, w_joints: float = 1.0) -> Tensor:
+    return terms["rot"] + w_joints * terms["joints"] + w_wrist * terms["wrist"]
 
 
 def decoded_pose_terms(fk: FK, betas: Tensor, aa_pred: Tensor, aa_true: Tensor,

@@ -1,10 +1,12 @@
 // Latent-space fitting in the browser (paper Eq. 10): minimise over z
-//   E(z) = 0.5 |r(g(z; c))|^2 + 0.5 |z|^2
-// with r the weighted head/hand residual of the decoded pose (objective.ts) and g the flow. The ONNX
-// flow has no gradients, so a damped Gauss-Newton round decodes z and z + h e_k for every latent
-// dimension k in one batched call (forward differences), then solves
-//   (J^T J + (1 + lambda) I) dz = -(J^T r + z)
-// through its 24 x 24 dual, (J J^T + (1 + lambda) I) y = J g, dz = -(g - J^T y) / (1 + lambda).
+//   E(z) = 0.5 |r(g(z; c))|^2 + 0.5 |u|^2,  u = (z - m) / s
+// with r the weighted head/hand residual of the decoded pose (objective.ts), g the flow, and N(m, s^2)
+// the prior: the flow's N(0, I) as in the paper, or the LRA's region N(mu_H, sigma_H^2) of the frame,
+// which keeps what the trackers do not see (legs, spine) where the model put it. The ONNX flow has no
+// gradients, so a damped Gauss-Newton round decodes z and z + h e_k for every latent dimension k in one
+// batched call (forward differences), then solves in u, with J_u = J diag(s),
+//   (J_u^T J_u + (1 + lambda) I) du = -(J_u^T r + u),  dz = s du,
+// through its 24 x 24 dual, (J_u J_u^T + (1 + lambda) I) y = J_u g, du = -(g - J_u^T y) / (1 + lambda).
 // A step that raises E is not taken: lambda grows tenfold and a shorter step is tried; a step taken
 // divides it by ten. In a stream the Jacobian changes little between frames and is 66 of the 67 rows a
 // round decodes, so a frame may start from the previous frame's (at most `jacobianReuse` frames old),
@@ -20,7 +22,7 @@ export interface LatentFitOptions {
   /** Assumed hand position noise, metres. Default 0.01. */
   readonly sigmaPosition?: number;
   /**
-   * Assumed rotation noise, 6D units. Default 0.5: tighter, the body bends to match the trackers'
+   * Assumed rotation noise, 6D units. Default 0.3: tighter, the body bends to match the trackers'
    * orientations (whose device-to-wrist offsets are approximate) and the wrists land further away.
    */
   readonly sigmaRotation?: number;
@@ -33,9 +35,18 @@ export interface LatentFitOptions {
    * differences; 0 computes it in every round (about 30x the model rows). Default 4.
    */
   readonly jacobianReuse?: number;
+  /**
+   * What z is measured against: `'region'`, the LRA's N(mu_H, sigma_H^2) of the frame, so the parts
+   * the trackers do not constrain stay where the model put them; `'origin'`, the flow's N(0, I) (the
+   * paper's Eq. 10). Default `'region'`.
+   */
+  readonly prior?: LatentFitPrior;
 }
 
-export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.5, damping: 0.1, step: 0.01, jacobianReuse: 4 };
+export type LatentFitPrior = 'region' | 'origin';
+export const LATENT_FIT_PRIORS: readonly LatentFitPrior[] = ['region', 'origin'];
+
+export const LATENT_FIT_DEFAULTS: Required<LatentFitOptions> = { iterations: 2, sigmaPosition: 0.01, sigmaRotation: 0.3, damping: 0.1, step: 0.01, jacobianReuse: 4, prior: 'region' };
 export const MAX_FIT_ITERATIONS = 10;
 export const MAX_JACOBIAN_REUSE = 64;
 
@@ -47,6 +58,8 @@ export interface FitFrame {
   readonly handVisible: ArrayLike<number>;
   /** 66: rest joints for the frame's betas. */
   readonly rest: Float64Array;
+  /** 66 each: the LRA's region for the frame, used by `prior: 'region'`. */
+  readonly region?: { readonly mu: ArrayLike<number>; readonly logSigma: ArrayLike<number> };
 }
 
 /**
@@ -102,6 +115,19 @@ export async function fitLatent(
   const w: ObjectiveWeights = { sigmaPosition: o.sigmaPosition, sigmaRotation: o.sigmaRotation };
   const n = frames.length;
   const active = frames.map((f) => f.handVisible[0] > 0.5 || f.handVisible[1] > 0.5);
+  // The prior's mean and std per frame and dimension (N(0, I) unless the region is used).
+  const pm = new Float64Array(n * D);
+  const ps = new Float64Array(n * D).fill(1);
+  if (o.prior === 'region') {
+    for (let f = 0; f < n; f++) {
+      const region = frames[f].region;
+      if (!region) throw new RangeError(`fitLatent: prior 'region' needs frames[${f}].region`);
+      for (let k = 0; k < D; k++) {
+        pm[f * D + k] = region.mu[k];
+        ps[f * D + k] = Math.exp(Math.min(Math.max(region.logSigma[k], -12), 4));
+      }
+    }
+  }
   const z = Float64Array.from(z0);
   const pose = new Float32Array(n * D);
   const steps = new Uint8Array(n);
@@ -159,7 +185,10 @@ export async function fitLatent(
       observationResidual(parents, fr.rest, out, base, fr.observation, 0, fr.handVisible, 0, w, r0, 0);
       let e = 0;
       for (let k = 0; k < M; k++) e += 0.5 * r0[k] * r0[k];
-      for (let k = 0; k < D; k++) e += 0.5 * buf[base + k] * buf[base + k];
+      for (let k = 0; k < D; k++) {
+        const u = (buf[base + k] - pm[f * D + k]) / ps[f * D + k];
+        e += 0.5 * u * u;
+      }
       const first = it === 0;
       const accept = first || (hasStep[f] === 1 && e < energy[f]);
       if (first) energyStart[f] = e;
@@ -195,12 +224,13 @@ export async function fitLatent(
       hasStep[f] = 0;
       if (last || !active[f]) continue;
       const gf = g.subarray(f * D, (f + 1) * D);
+      const sf = ps.subarray(f * D, (f + 1) * D);
       for (let c = 0; c < D; c++) {
-        let t = z[f * D + c];
+        let t = 0;
         for (let k = 0; k < M; k++) t += Jf[k * D + c] * rf[k];
-        gf[c] = t;
+        gf[c] = (z[f * D + c] - pm[f * D + c]) / sf[c] + sf[c] * t;
       }
-      dampedStep(Jf, gf, 1 + lambda[f], step.subarray(f * D, (f + 1) * D));
+      dampedStep(Jf, sf, gf, 1 + lambda[f], step.subarray(f * D, (f + 1) * D));
       hasStep[f] = 1;
       proposed = true;
     }
@@ -226,24 +256,27 @@ function broyden(J: Float64Array, s: Float64Array, r1: Float64Array, r0: Float64
 const A = new Float64Array(M * M);
 const y = new Float64Array(M);
 
-/** dz = -(J^T J + a I)^-1 g through the dual: (J J^T + a I) y = J g, dz = -(g - J^T y) / a. */
-function dampedStep(J: Float64Array, g: Float64Array, a: number, out: Float64Array): void {
+/**
+ * dz = -sc (Ju^T Ju + a I)^-1 g with Ju = J diag(sc), through the dual: (Ju Ju^T + a I) y = Ju g,
+ * dz = -sc (g - Ju^T y) / a.
+ */
+function dampedStep(J: Float64Array, sc: Float64Array, g: Float64Array, a: number, out: Float64Array): void {
   for (let i = 0; i < M; i++) {
     for (let j = 0; j <= i; j++) {
       let s = i === j ? a : 0;
-      for (let c = 0; c < D; c++) s += J[i * D + c] * J[j * D + c];
+      for (let c = 0; c < D; c++) s += J[i * D + c] * J[j * D + c] * sc[c] * sc[c];
       A[i * M + j] = s;
       A[j * M + i] = s;
     }
     let s = 0;
-    for (let c = 0; c < D; c++) s += J[i * D + c] * g[c];
+    for (let c = 0; c < D; c++) s += J[i * D + c] * sc[c] * g[c];
     y[i] = s;
   }
   choleskySolve(A, M, y);
   for (let c = 0; c < D; c++) {
     let s = g[c];
-    for (let k = 0; k < M; k++) s -= J[k * D + c] * y[k];
-    out[c] = -s / a;
+    for (let k = 0; k < M; k++) s -= J[k * D + c] * sc[c] * y[k];
+    out[c] = (-s / a) * sc[c];
   }
 }
 
