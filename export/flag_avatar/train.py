@@ -20,6 +20,7 @@ it and reproduces an uninterrupted run: every step's randomness is seeded by (se
 from __future__ import annotations
 
 import argparse
+import copy
 import csv
 import math
 import os
@@ -64,6 +65,14 @@ CLI_STAGES = {"flow": ("flow",), "lra": ("lra",), "visibility": ("vis_flow", "vi
 CKPT_FORMAT = "flag-train-1"
 LOG_EVERY = 25
 SPIKE_FACTOR = 3.0  # a step whose loss exceeds this many times the running mean is skipped
+# Divergence: the short-term mean loss (about 10 steps) this far above the running mean (about 100), in
+# units of max(|running mean|, 0.1). Single bad batches are skipped; a run that goes off anyway (seen at
+# step 3,400 of a flow stage: the mode's rotation error 0.14 -> 3 within 300 steps) is taken back to the
+# last checkpoint step where the two means agreed within CALM_MARGIN and goes on with other batches at
+# half the learning rate, at most MAX_ROLLBACKS times a stage.
+DIVERGE_MARGIN = 1.0
+CALM_MARGIN = 0.25
+MAX_ROLLBACKS = 3
 CSV_HEADER = ["wall_s", "stage", "step", "split", "metric", "value"]
 
 
@@ -240,6 +249,10 @@ class Trainer:
         self.n_acc = 0
         # Running mean of the stage's accepted losses: a step far above it is not taken (see _train_step).
         self.loss_ema: float | None = None
+        # Short-term mean of the loss, the last healthy state (in memory) and the rollbacks of this stage.
+        self.loss_fast: float | None = None
+        self.healthy: dict[str, Any] | None = None
+        self.rollbacks = 0
 
     # checkpoints ------------------------------------------------------------------------------------
     def save(self) -> None:
@@ -256,6 +269,8 @@ class Trainer:
             "acc": dict(self.acc),
             "n_acc": self.n_acc,
             "loss_ema": self.loss_ema,
+            "loss_fast": self.loss_fast,
+            "rollbacks": self.rollbacks,
         }
         atomic_save(payload, self.out / "checkpoint.pt")
 
@@ -273,6 +288,7 @@ class Trainer:
         self.opt_state, self.wall = ck["optimizer"], float(ck.get("wall_s", 0.0))
         self.acc, self.n_acc = dict(ck.get("acc", {})), int(ck.get("n_acc", 0))
         self.loss_ema = ck.get("loss_ema")
+        self.loss_fast, self.rollbacks = ck.get("loss_fast"), int(ck.get("rollbacks", 0))
         self._truncate_log()
 
     def load_previous(self) -> None:
@@ -323,6 +339,8 @@ class Trainer:
                 raise TrainError(f"stage {stage}: needs {need} first in {self.out} (or --stage all)")
             if self.stage != stage:
                 self.stage, self.step, self.opt_state, self.loss_ema = stage, 0, None, None
+                self.loss_fast, self.rollbacks = None, 0
+            self.healthy = None
             finished, budget = self._run_stage(stage, budget)
             if not finished:
                 return False
@@ -354,7 +372,7 @@ class Trainer:
                 self.save()
                 bar.close()
                 return False, budget
-            lr = lr_at(self.step, total, stage_lr(cfg, stage), cfg.train.warmup)
+            lr = lr_at(self.step, total, stage_lr(cfg, stage), cfg.train.warmup) * 0.5**self.rollbacks
             for group in self.opt.param_groups:
                 group["lr"] = lr
             metrics = self._train_step(stage, self.step, total)
@@ -367,6 +385,9 @@ class Trainer:
             t_last = now
             bar.update(1)
             bar.set_postfix(loss=f"{metrics['loss']:.4f}")
+            if self._diverging():
+                self._roll_back(stage, bar)
+                continue
             if budget is not None:
                 budget -= 1
             if self.step % LOG_EVERY == 0 or self.step == total:
@@ -381,6 +402,7 @@ class Trainer:
                 bar.write(f"[{stage} {self.step}/{total}] {shown}")
                 plot_log(self.log_path, self.out / "loss.png")
             if self.step % cfg.train.ckpt_every == 0 and self.step < total:
+                self._keep_healthy()
                 self.save()
         bar.close()
         self.done.append(stage)
@@ -388,6 +410,43 @@ class Trainer:
         self.save()
         atomic_save(self.payload(), self.out / f"{stage}.pt")
         return True, budget
+
+    def _above(self, margin: float) -> bool:
+        if self.loss_fast is None or self.loss_ema is None:
+            return False
+        return self.loss_fast > self.loss_ema + margin * max(abs(self.loss_ema), 0.1)
+
+    def _diverging(self) -> bool:
+        return self.healthy is not None and self._above(DIVERGE_MARGIN)
+
+    def _keep_healthy(self) -> None:
+        assert self.opt is not None
+        if self._above(CALM_MARGIN):
+            return
+        self.healthy = copy.deepcopy({
+            "model": self.model.state_dict(), "optimizer": self.opt.state_dict(), "step": self.step,
+            "loss_ema": self.loss_ema, "loss_fast": self.loss_fast, "acc": self.acc, "n_acc": self.n_acc,
+        })
+
+    def _roll_back(self, stage: str, bar: tqdm) -> None:
+        assert self.healthy is not None and self.opt is not None
+        if self.rollbacks >= MAX_ROLLBACKS:
+            raise TrainError(f"stage {stage}: the loss diverged again at step {self.step} after "
+                             f"{self.rollbacks} rollbacks (short-term mean {self.loss_fast:.4g}); lower the "
+                             "learning rate")
+        h = copy.deepcopy(self.healthy)
+        diverged_at = self.step
+        self.model.load_state_dict(h["model"])
+        self.opt.load_state_dict(h["optimizer"])
+        self.step, self.loss_ema, self.loss_fast = h["step"], h["loss_ema"], h["loss_fast"]
+        self.acc, self.n_acc = h["acc"], h["n_acc"]
+        self.rollbacks += 1
+        self._truncate_log()
+        self.log(stage, self.step, "train", {"rollback": float(self.rollbacks)})
+        bar.write(f"[{stage}] the loss diverged at step {diverged_at}: back to step {self.step}, "
+                  f"learning rate x{0.5**self.rollbacks:g}, other batches")
+        bar.reset(total=bar.total)
+        bar.update(self.step)
 
     def payload(self) -> dict[str, Any]:
         """Weights + config, and what training they took (steps per stage, wall-clock seconds)."""
@@ -414,7 +473,8 @@ class Trainer:
                              joint_features(sample), window)
 
     def _train_step(self, stage: str, step: int, total: int) -> dict[str, float]:
-        seed = step_seed(self.seed, stage, step)
+        # After a rollback the stage goes on with other batches than those it diverged on.
+        seed = step_seed(self.seed, stage, step + 1_000_000 * self.rollbacks)
         torch.manual_seed(seed)  # Gumbel noise: reproducible per step, so resume is exact
         g = torch.Generator().manual_seed(seed)
         tc = self.cfg.train
@@ -444,6 +504,12 @@ class Trainer:
         # (clipping bounds the step, not the damage): skip it. Long runs at full learning rate hit such
         # spikes now and then.
         spike = self.loss_ema is not None and value > SPIKE_FACTOR * self.loss_ema
+        if self.loss_ema is not None:
+            # A skipped batch counts at the spike threshold in the short-term mean: one spike stays one,
+            # a run of them is a divergence (_diverging).
+            cap = SPIKE_FACTOR * self.loss_ema
+            capped = min(value, cap) if math.isfinite(value) else cap
+            self.loss_fast = capped if self.loss_fast is None else 0.9 * self.loss_fast + 0.1 * capped
         if math.isfinite(value):
             # Skipped steps move the mean too: a lasting change of level is accepted after a few steps.
             self.loss_ema = value if self.loss_ema is None else 0.99 * self.loss_ema + 0.01 * value

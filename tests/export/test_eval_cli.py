@@ -142,16 +142,19 @@ def test_select_scores_candidates_on_validation(workspace, capsys):
 def test_select_tries_latent_fit_settings(workspace, capsys):
     from flag_avatar.evaluate import select
 
-    rc = select.main(["--flag", str(workspace / "flag.pt"), "--fit", "default", "prior=origin,sigma_rotation=0.5",
-                      "--data", str(workspace / "data"), "--body", str(workspace / "body.pt")])
+    rc = select.main(["--flag", str(workspace / "flag.pt"), "--fit", "default",
+                      "prior=origin,sigma_rotation=0.5", "--data", str(workspace / "data"),
+                      "--body", str(workspace / "body.pt")])
     assert rc == 0
-    rows = [line for line in capsys.readouterr().out.splitlines() if line.startswith("| ") and "---" not in line]
+    out = capsys.readouterr().out
+    rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line]
     assert [r.split(" | ")[1] for r in rows[1:]] == ["z = mu_H", "z = 0", "fit default",
                                                    "fit prior=origin,sigma_rotation=0.5"]
     mu, fit = (float(rows[k].strip(" |").split(" | ")[-1]) for k in (1, 3))
     assert fit < mu  # the fit brings the wrists in
     with pytest.raises(SystemExit, match="field of LatentFitConfig"):
-        select.main(["--flag", str(workspace / "flag.pt"), "--fit", "sigma=1", "--data", str(workspace / "data")])
+        select.main(["--flag", str(workspace / "flag.pt"), "--fit", "sigma=1",
+                     "--data", str(workspace / "data")])
 
 
 def _args(root: Path, out: Path, **over: str) -> list[str]:

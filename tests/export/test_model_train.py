@@ -112,3 +112,46 @@ def test_a_spiking_or_non_finite_batch_is_skipped(dataset: Path, tmp_path: Path,
     assert skipped[25] == pytest.approx(2 / 25) and skipped[30] == 0.0
     weights = FlagModel.load(out / "flow.pt").state_dict()
     assert all(bool(torch.isfinite(v).all()) for v in weights.values() if v.is_floating_point())
+
+
+def _diverging_after(step: int, monkeypatch: pytest.MonkeyPatch, every_time: bool) -> None:
+    """From `step` on, the flow loss reads 10x higher (every such batch is skipped, yet the short-term mean
+    climbs away from the running one): in the first attempt only, or in every attempt."""
+    real = train.Trainer._flow_losses
+
+    def off(self: train.Trainer, *args: object) -> tuple[dict[str, torch.Tensor], torch.Tensor]:
+        parts, loss = real(self, *args)  # type: ignore[arg-type]
+        if self.step >= step and (every_time or self.rollbacks == 0):
+            loss = loss * 10.0
+        return parts, loss
+
+    monkeypatch.setattr(train.Trainer, "_flow_losses", off)
+
+
+def test_a_diverging_stage_is_rolled_back_and_goes_on_slower(dataset: Path, tmp_path: Path,
+                                                             monkeypatch: pytest.MonkeyPatch) -> None:
+    _diverging_after(21, monkeypatch, every_time=False)
+    out = tmp_path / "diverging"
+    assert _run(dataset, out, "--stage", "flow", "--set", "train.flow_steps=60") == 0
+    rows = list(csv.DictReader((out / "log.csv").open()))
+    flow = [r for r in rows if r["stage"] == "flow" and r["split"] == "train"]
+    # Back to the checkpoint step before it went off (checkpoints every 10 steps in `tiny`).
+    assert [(int(r["step"]), float(r["value"])) for r in flow if r["metric"] == "rollback"] == [(20, 1.0)]
+    # The rows the diverged steps wrote are gone; after it, the learning rate is halved.
+    assert [int(r["step"]) for r in flow if r["metric"] == "lr"] == [25, 50, 60]
+    cfg = train.get_config("tiny")
+    lr25 = next(float(r["value"]) for r in flow if r["metric"] == "lr" and r["step"] == "25")
+    want = 0.5 * train.lr_at(24, 60, cfg.train.flow_lr, cfg.train.warmup)
+    assert lr25 == pytest.approx(want, rel=1e-4)
+    assert torch.load(out / "checkpoint.pt", weights_only=False)["rollbacks"] == 1
+    weights = FlagModel.load(out / "flow.pt").state_dict()
+    assert all(bool(torch.isfinite(v).all()) for v in weights.values() if v.is_floating_point())
+
+
+def test_a_stage_that_keeps_diverging_fails_clearly(dataset: Path, tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    _diverging_after(21, monkeypatch, every_time=True)
+    out = tmp_path / "hopeless"
+    with pytest.raises(train.TrainError, match="diverged again .* 3 rollbacks"):
+        _run(dataset, out, "--stage", "flow", "--set", "train.flow_steps=60")
+    assert not (out / "flow.pt").exists()
