@@ -202,6 +202,8 @@ def test_writes_documented_json_markdown_and_plots(workspace, tmp_path):
         "latent_from_mu",
         "latent_from_zero",
         "pose_from_mu_no_prior",
+        "pose_from_mu_region",
+        "latent_from_mu_region",
     }
     assert all(len(c["mpjpe_full_cm"]) == 4 for c in res["optimisation"]["curves"].values())
     assert set(res["visibility"]) == {"both", "left_only", "right_only", "none"}

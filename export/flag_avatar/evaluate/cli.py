@@ -76,7 +76,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--analysis-frames", type=int, default=2000, help="frames for NLL, latent and visibility")
     p.add_argument("--calibration-frames", type=int, default=1000)
     p.add_argument("--samples", type=int, default=16, help="draws from N(mu_H, Sigma_H) per frame")
-    p.add_argument("--opt-frames", type=int, default=64)
+    p.add_argument("--opt-frames", type=int, default=256)
     p.add_argument("--opt-iters", type=int, default=25)
     p.add_argument(
         "--companion",

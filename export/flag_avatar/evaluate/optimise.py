@@ -1,6 +1,10 @@
 """FLAG as a prior for fitting (paper Fig. 7): L-BFGS on the head/hand observation fit plus the flow's
 prior, either over the 66-D pose (Eq. 9) or over the latent z with pose = g(z; c) (Eq. 10), started from
-the LRA's mu_H or from z = 0. MPJPE is recorded after every iteration."""
+the LRA's mu_H or from z = 0. MPJPE is recorded after every iteration.
+
+The prior is the flow's density with its N(0, I) base, as in the paper (`prior="flow"`), or with the LRA's
+region N(mu_H, Sigma_H) of the frame as the base (`prior="region"`, as the library's latent fit uses it):
+the density of poses FLAG considers for this observation rather than for any."""
 
 from __future__ import annotations
 
@@ -13,13 +17,16 @@ from flag_avatar.evaluate import metrics as M
 from flag_avatar.evaluate.data import Split
 from flag_avatar.evaluate.flag import FlagModel, full_visibility, log_likelihood
 from flag_avatar.evaluate.kinematics import UPPER_BODY, Kinematics, fk, observation
+from flag_avatar.model.losses import gaussian_nll
 
 
 @dataclass
 class FitConfig:
     iterations: int = 30
-    sigma_pos: float = 0.02  # metres: the observation noise assumed for tracked positions
-    sigma_rot: float = 0.1  # in 6D units (about 4 degrees)
+    # The observation noise the library's latent fit assumes (LatentFitConfig, chosen on validation); with
+    # the paper-like 0.02 m / 0.1 every fit bent the body to the trackers' orientations on validation.
+    sigma_pos: float = 0.01  # metres, tracked positions
+    sigma_rot: float = 0.3  # 6D units
     history: int = 10
     max_evals: int = 120  # objective+gradient evaluations per run, line searches included
 
@@ -54,17 +61,21 @@ def fit(
     space: str,
     init_z: Tensor,
     cfg: FitConfig,
-    prior: bool = True,
+    prior: str = "flow",
 ) -> dict:
     """One L-BFGS run over all frames at once (their objectives are independent, so the sum is separable).
-    `prior=False` drops the prior term (a reference showing what the observation fit alone does)."""
+    `prior` is "flow", "region" (module docstring) or "none" (a reference showing what the observation
+    fit alone does)."""
     if space not in ("pose", "latent"):
         raise ValueError(f"space must be 'pose' or 'latent', got {space!r}")
+    if prior not in ("flow", "region", "none"):
+        raise ValueError(f"prior must be 'flow', 'region' or 'none', got {prior!r}")
     n = len(split)
     vis = full_visibility(n)
     obs, betas = split.obs, split.betas
     with torch.no_grad():
         start = model.generate(init_z, obs, betas, vis)
+        mu, log_sigma = model.lra(obs, betas, vis) if prior == "region" else (None, None)
     var = (start if space == "pose" else init_z).detach().clone().requires_grad_(True)
 
     def pose_of(v: Tensor) -> Tensor:
@@ -73,8 +84,14 @@ def fit(
     def objective() -> Tensor:
         pose = pose_of(var)
         energy = observation_energy(body, pose, obs, betas, cfg)
-        if not prior:
+        if prior == "none":
             return energy.sum() / n
+        if prior == "region":
+            assert mu is not None and log_sigma is not None
+            z, logdet = (model.normalize(pose, obs, betas, vis) if space == "pose"
+                         else (var, torch.zeros(n, dtype=var.dtype)))
+            logp = -gaussian_nll(z, mu, log_sigma) + logdet
+            return (energy - logp).sum() / n
         if space == "pose":
             return (energy - log_likelihood(model, pose, obs, betas, vis)).sum() / n
         return (energy + 0.5 * var.square().sum(-1)).sum() / n
@@ -132,7 +149,9 @@ def optimisation_analysis(model: FlagModel, body: Kinematics, split: Split, cfg:
         "pose_from_zero": fit(model, body, split, "pose", zero, cfg),
         "latent_from_mu": fit(model, body, split, "latent", mu, cfg),
         "latent_from_zero": fit(model, body, split, "latent", zero, cfg),
-        "pose_from_mu_no_prior": fit(model, body, split, "pose", mu, cfg, prior=False),
+        "pose_from_mu_no_prior": fit(model, body, split, "pose", mu, cfg, prior="none"),
+        "pose_from_mu_region": fit(model, body, split, "pose", mu, cfg, prior="region"),
+        "latent_from_mu_region": fit(model, body, split, "latent", mu, cfg, prior="region"),
     }
     return {
         "frames": n,
@@ -142,7 +161,8 @@ def optimisation_analysis(model: FlagModel, body: Kinematics, split: Split, cfg:
             f"body translated to the observed head; sigma_p={cfg.sigma_pos} m, sigma_r={cfg.sigma_rot}) "
             "+ prior: "
             "the flow's NLL of the pose (pose space, Eq. 9) or 0.5|z|^2 (latent space, Eq. 10); "
-            "pose_from_mu_no_prior drops the prior (reference)"
+            "pose_from_mu_no_prior drops the prior (reference); *_region take the flow's density with the "
+            "LRA's N(mu_H, Sigma_H) as its base (pose space) or -log N(z; mu_H, Sigma_H) (latent space)"
         ),
         "optimizer": (
             f"torch L-BFGS, strong-Wolfe line search, history {cfg.history}, one step per iteration, "

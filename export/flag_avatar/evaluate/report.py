@@ -330,6 +330,14 @@ def discussion(results: dict) -> list[str]:
         free = curves.get("pose_from_mu_no_prior", {}).get("mpjpe_full_cm")
         if free:
             text += f" (without the prior, pose-space fitting ends at {free[-1]:.2f} cm)"
+        pr = curves.get("pose_from_mu_region", {}).get("mpjpe_full_cm")
+        lr = curves.get("latent_from_mu_region", {}).get("mpjpe_full_cm")
+        if pr and lr:
+            text += (
+                f". With the LRA's region N(mu_H, Sigma_H) as the base of the density, the prior of this "
+                f"observation rather than of any, pose space goes from {pr[0]:.2f} to {pr[-1]:.2f} cm and "
+                f"latent space from {lr[0]:.2f} to {lr[-1]:.2f} cm"
+            )
         g_pose = curves["pose_from_mu"].get("grad_norm_start", [None])[0]
         g_free = curves.get("pose_from_mu_no_prior", {}).get("grad_norm_start", [None])[0]
         if abs(pm[-1] - pm[0]) < 0.05 and isinstance(g_pose, float) and isinstance(g_free, float):
