@@ -87,7 +87,7 @@ describe('latent fit, parity with the Python reference (tests/fixtures/latent-fi
   });
 
   it("refuses prior 'region' without a frame's region", async () => {
-    await expect(fitLatent(decode, fx.parents, frames, Float32Array.from(fx.z0.flat()), { ...options, prior: 'region' })).rejects.toThrow(/frames\[0\]\.region/);
+    await expect(fitLatent(decode, fx.parents, frames, Float32Array.from(fx.z0.flat()), { ...options, prior: 'region' })).rejects.toMatchObject({ name: 'FlagInputError', field: 'frames[0].region' });
   });
 
   it('computes the same observation residual', () => {

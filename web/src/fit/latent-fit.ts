@@ -13,6 +13,7 @@
 // decode one row per round and keep it current with Broyden's secant update; a frame without one, or
 // whose step was refused, goes back to finite differences. export/flag_avatar/hands/latent_fit.py is
 // the reference.
+import { FlagInputError } from '../errors.js';
 import { POSE_DIM } from '../kinematics.js';
 import { observationResidual, RESIDUAL_ROWS, type ObjectiveWeights } from './objective.js';
 
@@ -121,7 +122,7 @@ export async function fitLatent(
   if (o.prior === 'region') {
     for (let f = 0; f < n; f++) {
       const region = frames[f].region;
-      if (!region) throw new RangeError(`fitLatent: prior 'region' needs frames[${f}].region`);
+      if (!region) throw new FlagInputError(`frames[${f}].region`, "prior 'region' needs the frame's LRA region (mu, logSigma); pass it or use prior 'origin'");
       for (let k = 0; k < D; k++) {
         pm[f * D + k] = region.mu[k];
         ps[f * D + k] = Math.exp(Math.min(Math.max(region.logSigma[k], -12), 4));
