@@ -171,8 +171,9 @@ def nll_only() -> Config:
 def temporal() -> Config:
     """The shipped model conditioned on a window of the last second of tracking (30 frames; 15 and 45
     were no better on validation), with NLL weight 0.3 (0.1 lost on validation once the condition
-    holds the window). Validation every 500 steps, as the shipped temporal run was trained."""
-    return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3),
+    holds the window) and joint weight 10 (4.46 cm full body on validation against 4.54 at 5 and 4.63
+    at 1). Validation every 500 steps, as the shipped temporal run was trained."""
+    return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3, w_joints=10.0),
                   temporal=TemporalConfig(window=30))
 
 
