@@ -304,3 +304,18 @@ def test_report_only_rewrites_the_markdown_from_the_json(workspace, tmp_path):
         cli.main(_args(workspace, tmp_path, **{"--out-json": tmp_path / "absent.json"}) + ["--report-only"])
         == 2
     )
+
+
+def test_a_split_hash_is_of_its_arrays_not_of_the_file(tmp_path: Path) -> None:
+    import time
+
+    from flag_avatar.evaluate.flag import sha256_file, split_sha256
+
+    arrays = {"pose": np.arange(12, dtype=np.float32).reshape(2, 6), "clip_id": np.array([0, 1])}
+    np.savez(tmp_path / "a.npz", **arrays)
+    time.sleep(2.1)  # zip entries carry their write time in 2-second steps
+    np.savez(tmp_path / "b.npz", **dict(reversed(list(arrays.items()))))
+    assert sha256_file(tmp_path / "a.npz") != sha256_file(tmp_path / "b.npz")
+    assert split_sha256(tmp_path / "a.npz") == split_sha256(tmp_path / "b.npz")
+    np.savez(tmp_path / "c.npz", pose=arrays["pose"] + 1e-6, clip_id=arrays["clip_id"])
+    assert split_sha256(tmp_path / "c.npz") != split_sha256(tmp_path / "a.npz")

@@ -15,7 +15,7 @@ import torch
 from flag_avatar.baselines import temporal
 from flag_avatar.baselines.train import Baselines, Budget, load, save, train_latent, train_regressor
 from flag_avatar.evaluate.data import load_split
-from flag_avatar.evaluate.flag import load_flag, sha256_file
+from flag_avatar.evaluate.flag import load_flag, sha256_file, split_sha256
 from flag_avatar.evaluate.kinematics import load_body
 from flag_avatar.model.config import TrainConfig
 from flag_avatar.paths import ROOT, display
@@ -77,7 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     meta: dict = {
         "train_split": f"{args.split}.npz",
         "train_frames": len(train),
-        "train_sha256": sha256_file(train.path),
+        "train_sha256": split_sha256(train.path),
         "val_split": f"{args.val_split}.npz ({len(val)} evenly spaced frames)",
         "body": display(args.body),
         "body_sha256": sha256_file(args.body),

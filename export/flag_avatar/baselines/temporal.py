@@ -24,7 +24,7 @@ from torch import Tensor, nn
 from flag_avatar import rotations as R
 from flag_avatar.baselines.mlp import IN_DIM, inputs, rotation_mlp
 from flag_avatar.baselines.train import Budget, _cosine, rotations_loss
-from flag_avatar.evaluate.flag import sha256_file
+from flag_avatar.evaluate.flag import split_sha256
 from flag_avatar.evaluate.kinematics import NUM_JOINTS, load_body
 from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.kinematics import fk_of
@@ -171,6 +171,6 @@ def main(args: argparse.Namespace) -> int:
     augment = make_augment(body, TrainConfig()) if args.augment == "on" else None
     model, info = train_temporal_regressor(data, body, budget, cfg, augment)
     meta = {"data": display(args.data), "window": args.window, "regressor": info,
-            "train_sha256": sha256_file(args.data / "train.npz")}
+            "train_sha256": split_sha256(args.data / "train.npz")}
     print(save(args.out, model, meta))
     return 0

@@ -23,7 +23,14 @@ from flag_avatar.baselines import train as baseline_store
 from flag_avatar.baselines.nearest import NearestNeighbour
 from flag_avatar.evaluate import analyses, hands, methods, report, temporal
 from flag_avatar.evaluate.data import Split, load_split, select_frames
-from flag_avatar.evaluate.flag import FlagModel, ablation_method, load_flag, sha256_file, training_record
+from flag_avatar.evaluate.flag import (
+    FlagModel,
+    ablation_method,
+    load_flag,
+    sha256_file,
+    split_sha256,
+    training_record,
+)
 from flag_avatar.evaluate.kinematics import Kinematics, load_body, root_relative
 from flag_avatar.evaluate.methods import METHOD_ORDER, Prediction
 from flag_avatar.evaluate.metrics import foot_skating, jitter, mpjpe
@@ -217,7 +224,8 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
     selection = select_frames(full_split, args.max_frames, args.window, args.seed)
     split = full_split.take(selection.indices)
     train = load_split(args.data, args.train_split)
-    baselines, why = _learned_baselines(args.baselines, model_sha, sha256_file(train.path))
+    train_sha = split_sha256(train.path)
+    baselines, why = _learned_baselines(args.baselines, model_sha, train_sha)
     ablation: FlagModel | None = None
     ablation_key = "flag_no_intermediate_supervision"
     if args.ablation_checkpoint.is_file():
@@ -245,7 +253,6 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         preds["mlp_regressor"] = methods.predict_regressor(baselines.regressor, split)
     preds["nearest_neighbour"] = methods.predict_nearest(NearestNeighbour(train.obs, train.pose), split)
     preds["analytic_ik"] = methods.predict_ik(body, split)
-    train_sha = sha256_file(train.path)
     preds.update(_temporal_predictions(args, full_split, split, selection.indices, train_sha, why))
     stage("baselines", t0)
     t0 = time.perf_counter()
