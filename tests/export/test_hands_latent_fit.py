@@ -126,6 +126,8 @@ def test_region_prior_holds_the_confident_dimensions(fixture_json):
 
 
 def test_the_prior_and_its_arguments_must_agree(fixture_json):
+    with pytest.raises(ValueError, match="LatentFitConfig.prior"):
+        LatentFitConfig(prior="normal")  # type: ignore[arg-type]
     rest, obs, vis, z0 = _inputs(fixture_json("latent-fit.json"))
     with pytest.raises(ValueError, match="needs prior_mean"):
         fit_latent(SyntheticDecoder(), rest, obs, vis, z0, REGION)

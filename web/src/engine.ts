@@ -5,6 +5,7 @@ import { canonicalFrame, canonicalObservation } from './canonical.js';
 import { DEVICE_STRIDE, FRAME_STRIDE } from './input.js';
 import { forwardKinematics, HEAD_JOINT, NUM_BETAS, NUM_JOINTS, POSE_DIM, restJointsFor, type SkeletonData } from './kinematics.js';
 import { mul3, mulVec3 } from './math/mat3.js';
+import { sigmaFromLog } from './math/gaussian.js';
 import { matrixToAxisAngle, matrixToQuaternion } from './math/rotations.js';
 import type { Condition, FlagModels } from './models.js';
 import { NormalRng } from './rng.js';
@@ -212,7 +213,7 @@ export class Engine {
       }
     }
 
-    // Latents, main row first. log sigma is clamped so exp() stays finite whatever the model says.
+    // Latents, main row first.
     const rng = new NormalRng(req.seed);
     const noise = req.noise;
     let ni = 0;
@@ -226,7 +227,7 @@ export class Engine {
         for (let k = 0; k < POSE_DIM; k++) {
           const m = mu[i * POSE_DIM + k];
           const eps = draw ? (noise ? noise[ni++] : rng.normal()) : 0;
-          z[zo + k] = draw ? m + Math.exp(Math.min(Math.max(logSigma[i * POSE_DIM + k], -12), 4)) * eps : m;
+          z[zo + k] = draw ? m + sigmaFromLog(logSigma[i * POSE_DIM + k]) * eps : m;
         }
       }
     }

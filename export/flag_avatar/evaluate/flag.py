@@ -18,6 +18,8 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
+from flag_avatar.model.losses import gaussian_nll
+
 
 class FlagModel(Protocol):
     def lra(self, obs: Tensor, betas: Tensor, hand_visible: Tensor) -> tuple[Tensor, Tensor]: ...
@@ -113,10 +115,14 @@ def visible_obs(obs: Tensor, hand_visible: Tensor) -> Tensor:
 
 
 def log_likelihood(
-    model: FlagModel, pose: Tensor, obs: Tensor, betas: Tensor, hand_visible: Tensor
+    model: FlagModel, pose: Tensor, obs: Tensor, betas: Tensor, hand_visible: Tensor,
+    region: tuple[Tensor, Tensor] | None = None,
 ) -> Tensor:
-    """log p(pose | c) = sum(-z^2/2 - log(2 pi)/2) + logdet, per frame."""
+    """log p(pose | c) = sum(-z^2/2 - log(2 pi)/2) + logdet, per frame; with `region` = (mu, log_sigma)
+    the flow's base is that Gaussian instead of N(0, I)."""
     z, logdet = model.normalize(pose.reshape(pose.shape[0], -1), obs, betas, hand_visible)
+    if region is not None:
+        return -gaussian_nll(z, *region) + logdet
     return (-0.5 * z.square() - 0.5 * math.log(2 * math.pi)).sum(-1) + logdet
 
 

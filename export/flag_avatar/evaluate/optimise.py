@@ -75,7 +75,7 @@ def fit(
     obs, betas = split.obs, split.betas
     with torch.no_grad():
         start = model.generate(init_z, obs, betas, vis)
-        mu, log_sigma = model.lra(obs, betas, vis) if prior == "region" else (None, None)
+        region = model.lra(obs, betas, vis) if prior == "region" else None
     var = (start if space == "pose" else init_z).detach().clone().requires_grad_(True)
 
     def pose_of(v: Tensor) -> Tensor:
@@ -86,14 +86,10 @@ def fit(
         energy = observation_energy(body, pose, obs, betas, cfg)
         if prior == "none":
             return energy.sum() / n
-        if prior == "region":
-            assert mu is not None and log_sigma is not None
-            z, logdet = (model.normalize(pose, obs, betas, vis) if space == "pose"
-                         else (var, torch.zeros(n, dtype=var.dtype)))
-            logp = -gaussian_nll(z, mu, log_sigma) + logdet
-            return (energy - logp).sum() / n
         if space == "pose":
-            return (energy - log_likelihood(model, pose, obs, betas, vis)).sum() / n
+            return (energy - log_likelihood(model, pose, obs, betas, vis, region)).sum() / n
+        if region is not None:
+            return (energy + gaussian_nll(var, *region)).sum() / n
         return (energy + 0.5 * var.square().sum(-1)).sum() / n
 
     opt = torch.optim.LBFGS(

@@ -15,7 +15,6 @@ validation split unless --split says otherwise, so the test split stays unseen u
 from __future__ import annotations
 
 import argparse
-import ast
 from dataclasses import fields, replace
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from flag_avatar.evaluate.data import load_split, select_frames
 from flag_avatar.evaluate.flag import load_flag
 from flag_avatar.evaluate.kinematics import load_body
 from flag_avatar.hands.latent_fit import LatentFitConfig
+from flag_avatar.model.config import override_value
 from flag_avatar.model.flag import FlagModel
 from flag_avatar.paths import ROOT, display
 
@@ -54,7 +54,7 @@ def parser() -> argparse.ArgumentParser:
 
 
 def fit_config(spec: str) -> LatentFitConfig:
-    """'default' or 'field=value,...' (values as Python literals, bare words as strings)."""
+    """'default' or 'field=value,...' (values as for `--set` of training, bare words for string fields)."""
     cfg = LatentFitConfig()
     if spec == "default":
         return cfg
@@ -66,9 +66,9 @@ def fit_config(spec: str) -> LatentFitConfig:
             raise SystemExit(f"error: --fit {spec!r}: expected field=value with a field of LatentFitConfig "
                              f"({', '.join(sorted(known))})")
         try:
-            changes[key] = ast.literal_eval(raw)
-        except (ValueError, SyntaxError):
-            changes[key] = raw
+            changes[key] = override_value(f"--fit {spec!r}", key, raw, getattr(cfg, key))
+        except ValueError as exc:
+            raise SystemExit(f"error: {exc}") from exc
     return replace(cfg, **changes)
 
 

@@ -54,6 +54,10 @@ class LatentFitConfig:
     # 5.06 for z = mu_H alone.
     prior: Literal["origin", "region"] = "region"
 
+    def __post_init__(self) -> None:
+        if self.prior not in ("origin", "region"):
+            raise ValueError(f"LatentFitConfig.prior: expected 'origin' or 'region', got {self.prior!r}")
+
 
 @dataclass
 class LatentFitResult:

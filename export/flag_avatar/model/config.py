@@ -199,16 +199,24 @@ def get_config(name: str, overrides: list[str] | tuple[str, ...] = ()) -> Config
         if not sep or section not in ("flow", "lra", "train", "temporal") or fname not in d[section]:
             raise ValueError(f"--set {item!r}: expected flow|lra|train|temporal.<field>=<value> with a "
                              "known field")
-        try:
-            value = ast.literal_eval(raw.strip())
-        except (ValueError, SyntaxError) as exc:
-            raise ValueError(f"--set {item!r}: {raw.strip()!r} is not a Python literal") from exc
-        old = d[section][fname]
-        if isinstance(old, tuple):
-            value = tuple(value)
-        elif isinstance(old, float) and isinstance(value, int):
-            value = float(value)
-        if type(value) is not type(old):
-            raise ValueError(f"--set {item!r}: {section}.{fname} takes a {type(old).__name__}")
-        d[section][fname] = value
+        d[section][fname] = override_value(f"--set {item!r}", f"{section}.{fname}", raw, d[section][fname])
     return Config.from_dict(d)
+
+
+def override_value(prefix: str, label: str, raw: str, old: Any) -> Any:
+    """`raw`, a Python literal, as the type of the field `label` now holding `old`: a tuple from any
+    sequence, a float from an int; a string field also takes a bare word. `prefix` starts the errors."""
+    raw = raw.strip()
+    try:
+        value = ast.literal_eval(raw)
+    except (ValueError, SyntaxError) as exc:
+        if isinstance(old, str):
+            return raw
+        raise ValueError(f"{prefix}: {raw!r} is not a Python literal") from exc
+    if isinstance(old, tuple):
+        value = tuple(value)
+    elif isinstance(old, float) and isinstance(value, int):
+        value = float(value)
+    if type(value) is not type(old):
+        raise ValueError(f"{prefix}: {label} takes a {type(old).__name__}")
+    return value

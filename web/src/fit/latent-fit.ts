@@ -15,6 +15,7 @@
 // the reference.
 import { FlagInputError } from '../errors.js';
 import { POSE_DIM } from '../kinematics.js';
+import { sigmaFromLog } from '../math/gaussian.js';
 import { observationResidual, RESIDUAL_ROWS, type ObjectiveWeights } from './objective.js';
 
 export interface LatentFitOptions {
@@ -125,7 +126,7 @@ export async function fitLatent(
       if (!region) throw new FlagInputError(`frames[${f}].region`, "prior 'region' needs the frame's LRA region (mu, logSigma); pass it or use prior 'origin'");
       for (let k = 0; k < D; k++) {
         pm[f * D + k] = region.mu[k];
-        ps[f * D + k] = Math.exp(Math.min(Math.max(region.logSigma[k], -12), 4));
+        ps[f * D + k] = sigmaFromLog(region.logSigma[k]);
       }
     }
   }
@@ -257,26 +258,29 @@ function broyden(J: Float64Array, s: Float64Array, r1: Float64Array, r0: Float64
 const A = new Float64Array(M * M);
 const y = new Float64Array(M);
 
+const Ju = new Float64Array(M * D);
+
 /**
  * dz = -sc (Ju^T Ju + a I)^-1 g with Ju = J diag(sc), through the dual: (Ju Ju^T + a I) y = Ju g,
  * dz = -sc (g - Ju^T y) / a.
  */
 function dampedStep(J: Float64Array, sc: Float64Array, g: Float64Array, a: number, out: Float64Array): void {
+  for (let k = 0; k < M; k++) for (let c = 0; c < D; c++) Ju[k * D + c] = J[k * D + c] * sc[c];
   for (let i = 0; i < M; i++) {
     for (let j = 0; j <= i; j++) {
       let s = i === j ? a : 0;
-      for (let c = 0; c < D; c++) s += J[i * D + c] * J[j * D + c] * sc[c] * sc[c];
+      for (let c = 0; c < D; c++) s += Ju[i * D + c] * Ju[j * D + c];
       A[i * M + j] = s;
       A[j * M + i] = s;
     }
     let s = 0;
-    for (let c = 0; c < D; c++) s += J[i * D + c] * sc[c] * g[c];
+    for (let c = 0; c < D; c++) s += Ju[i * D + c] * g[c];
     y[i] = s;
   }
   choleskySolve(A, M, y);
   for (let c = 0; c < D; c++) {
     let s = g[c];
-    for (let k = 0; k < M; k++) s -= J[k * D + c] * sc[c] * y[k];
+    for (let k = 0; k < M; k++) s -= Ju[k * D + c] * y[k];
     out[c] = (-s / a) * sc[c];
   }
 }
