@@ -26,10 +26,10 @@ import math
 import os
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import torch
 from torch import Tensor
@@ -116,7 +116,18 @@ def hand_drop(b: int, p: float, g: torch.Generator) -> Tensor:
     return (torch.rand(b, 2, generator=g) >= p).float()
 
 
-Augment = Callable[[dict[str, Tensor], torch.Generator], dict[str, Tensor]]
+class Augment(Protocol):
+    def __call__(self, batch: dict[str, Tensor], g: torch.Generator,
+                 pairs: bool = False) -> dict[str, Tensor]: ...
+
+
+def per_pair(x: Tensor, pairs: bool) -> Tensor:
+    """Per-row draws for a batch of pairs (`Data.batch(pairs=True)`): the second half repeats the first,
+    so both frames of a pair get the same augmentation, visibility and body."""
+    if not pairs:
+        return x
+    h = x.shape[0] // 2
+    return torch.cat([x[:h], x[:h]])
 
 
 def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
@@ -129,15 +140,17 @@ def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
         return None
     reposer = aug.Reposer(body)
 
-    def pick(b: int, p: float, g: torch.Generator, device: torch.device) -> Tensor:
-        return (torch.rand(b, generator=g) < p).nonzero().squeeze(1).to(device)
+    def pick(b: int, p: float, g: torch.Generator, device: torch.device, pairs: bool) -> Tensor:
+        return per_pair(torch.rand(b, generator=g) < p, pairs).nonzero().squeeze(1).to(device)
 
-    def apply(batch: dict[str, Tensor], g: torch.Generator) -> dict[str, Tensor]:
+    def apply(batch: dict[str, Tensor], g: torch.Generator, pairs: bool = False) -> dict[str, Tensor]:
         out = dict(batch)
         b, device = out["pose"].shape[0], out["pose"].device
-        idx = pick(b, tc.aug_betas_p, g, device)
+        idx = pick(b, tc.aug_betas_p, g, device, pairs)
         if idx.numel():
-            new_betas = aug.sample_betas(idx.numel(), g).to(device)
+            # pick() lists a pair's first frames, then the same pairs' second frames.
+            new_betas = aug.sample_betas(idx.numel() // 2 if pairs else idx.numel(), g).to(device)
+            new_betas = torch.cat([new_betas, new_betas]) if pairs else new_betas
             fresh = reposer(out["pose"][idx], out["trans"][idx], out["betas"][idx], new_betas)
             out.update({k: out[k].index_copy(0, idx, v) for k, v in fresh.items() if k in out})
             if "win_obs" in out:
@@ -146,7 +159,7 @@ def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
                 flat = reposer(out["win_pose"][idx].flatten(0, 1), out["win_trans"][idx].flatten(0, 1),
                                out["win_betas"][idx].flatten(0, 1), new_betas.repeat_interleave(t, 0))
                 out["win_obs"] = out["win_obs"].index_copy(0, idx, flat["obs"].unflatten(0, (-1, t)))
-        idx = pick(b, tc.aug_mirror_p, g, device)
+        idx = pick(b, tc.aug_mirror_p, g, device, pairs)
         if idx.numel():
             fields = ("pose", "trans", "betas", "joints", "joint_rot6d", "obs")
             sub = {k: out[k][idx] for k in fields if k in out}
@@ -194,13 +207,20 @@ class Data:
         return Data({k: v.to(device) for k, v in train.items()},
                     {k: v.to(device) for k, v in val_sel.items()}, weights, window, starts)
 
-    def batch(self, size: int, g: torch.Generator) -> dict[str, Tensor]:
+    def batch(self, size: int, g: torch.Generator, pairs: bool = False) -> dict[str, Tensor]:
+        """`size` training rows; with `pairs` (temporal data only), size // 2 rows and then the frame
+        before each of them in its clip (itself at a clip's first frame)."""
         n = self.train["pose"].shape[0]
+        draw = size // 2 if pairs else size
         if self.weights is None:
-            idx = torch.randint(n, (size,), generator=g)
+            idx = torch.randint(n, (draw,), generator=g)
         else:
-            idx = torch.multinomial(self.weights, size, replacement=True, generator=g)
+            idx = torch.multinomial(self.weights, draw, replacement=True, generator=g)
         idx = idx.to(self.train["pose"].device)
+        if pairs:
+            if self.starts is None:
+                raise ValueError("pairs of consecutive frames need a temporal dataset (window > 1)")
+            idx = torch.cat([idx, torch.maximum(idx - 1, self.starts.to(idx.device)[idx])])
         out = {k: v[idx] for k, v in self.train.items() if k not in WINDOW_KEYS}
         if self.starts is not None:
             out.update(window_fields(self.train, idx, self.starts, self.window))
@@ -235,6 +255,8 @@ class Trainer:
                  augment: Augment | None, quiet: bool = False) -> None:
         self.cfg, self.data, self.out, self.seed, self.device = cfg, data, out, seed, device
         self.fk, self.augment, self.quiet = fk, augment, quiet
+        # Frames per second of the batches' pairs of consecutive frames; None: no pairs.
+        self.pair_rate = cfg.temporal.rate if cfg.train.w_speed > 0 else None
         torch.manual_seed(seed)
         self.model = FlagModel(cfg).to(device)
         self.done: list[str] = []
@@ -478,12 +500,13 @@ class Trainer:
         torch.manual_seed(seed)  # Gumbel noise: reproducible per step, so resume is exact
         g = torch.Generator().manual_seed(seed)
         tc = self.cfg.train
-        batch = self.data.batch(tc.batch, g)
+        pairs = self.pair_rate is not None
+        batch = self.data.batch(tc.batch, g, pairs)
         if self.augment is not None:
-            batch = self.augment(batch, g)
+            batch = self.augment(batch, g, pairs)
         b = batch["pose"].shape[0]
         drop_p = tc.hand_drop_main_p if stage in ("flow", "lra") else tc.hand_drop_p
-        vis = (hand_drop(b, drop_p, g) if drop_p > 0 else torch.ones(b, 2)).to(self.device)
+        vis = per_pair(hand_drop(b, drop_p, g) if drop_p > 0 else torch.ones(b, 2), pairs).to(self.device)
         pose = batch["pose"].reshape(b, 66)
         window = batch_window(batch, vis, self.cfg.temporal, g) if self.model.temporal is not None else None
         assert self.opt is not None
@@ -534,9 +557,9 @@ class Trainer:
         loss = tc.w_nll * parts.pop("loss")
         if tc.w_mode > 0 and self.fk is not None:
             mode = self.model.flow.inverse(ctx.new_zeros(ctx.shape[0], 66), ctx)[0]
-            terms = decoded_pose_terms(self.fk, batch["betas"], mode, pose, batch["joints"])
+            terms = decoded_pose_terms(self.fk, batch["betas"], mode, pose, batch["joints"], self.pair_rate)
             parts.update({f"mode_{k}": v for k, v in terms.items()})
-            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints)
+            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints, tc.w_speed)
         return parts, loss
 
     def _lra_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, progress: float,
@@ -557,13 +580,15 @@ class Trainer:
             # Dataset contract: joints = FK(betas, pose) + trans, so the true joints need no FK here.
             **lra_losses(self.model.flow, ctx, out.mu, out.log_sigma, pose, z_star, batch["betas"], self.fk,
                          target_joints=batch["joints"] - batch["trans"].unsqueeze(1),
-                         latent_trains_mu=tc.lra_latent_trains_mu),
+                         latent_trains_mu=tc.lra_latent_trains_mu, pair_rate=self.pair_rate),
         }
         loss = (tc.w_mjp * parts["mjp"] + tc.w_rec * parts["rec"] + tc.w_lra_nll * parts["lra_nll"]
                 + tc.w_lra_mu * parts["lra_mu"])
         if "lra_joints" in parts:
             decoded = {"rot": parts["lra_pose"], "joints": parts["lra_joints"], "wrist": parts["lra_wrist"]}
-            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist, tc.w_joints)
+            if "lra_speed" in parts:
+                decoded["speed"] = parts["lra_speed"]
+            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist, tc.w_joints, tc.w_speed)
         else:
             loss = loss + tc.w_lra_pose * parts["lra_pose"]
         return parts, loss

@@ -135,8 +135,8 @@ def test_select_scores_candidates_on_validation(workspace, capsys):
     assert [r.split(" | ")[1] for r in rows] == ["regressor", "z = mu_H", "z = 0", "z = mu_H", "z = 0"]
     for r in rows:
         values = [float(v) for v in r.strip(" |").split(" | ")[2:]]
-        assert len(values) == 4 and all(0 < v < 1000 for v in values)
-    assert out.startswith("val: ")
+        assert len(values) == 5 and all(0 < v < 1000 for v in values)
+    assert out.startswith("val: ") and "ground-truth jitter" in out.splitlines()[0]
 
 
 def test_select_tries_latent_fit_settings(workspace, capsys):
@@ -150,7 +150,8 @@ def test_select_tries_latent_fit_settings(workspace, capsys):
     rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line]
     assert [r.split(" | ")[1] for r in rows[1:]] == ["z = mu_H", "z = 0", "fit default",
                                                    "fit prior=origin,sigma_rotation=0.5"]
-    mu, fit = (float(rows[k].strip(" |").split(" | ")[-1]) for k in (1, 3))
+    hand = rows[0].strip(" |").split(" | ").index("hand_error")
+    mu, fit = (float(rows[k].strip(" |").split(" | ")[hand]) for k in (1, 3))
     assert fit < mu  # the fit brings the wrists in
     with pytest.raises(SystemExit, match="field of LatentFitConfig"):
         select.main(["--flag", str(workspace / "flag.pt"), "--fit", "sigma=1",

@@ -45,3 +45,16 @@ def test_augmented_fields_agree(mirror_p: float, betas_p: float) -> None:
     assert torch.allclose(R.matrix_to_rot6d(rots), out["joint_rot6d"], atol=1e-4)
     assert torch.allclose(observation_from_joints(out["joint_rot6d"], out["joints"]), out["obs"], atol=1e-5)
     assert out["joints"][:, 15, [0, 2]].abs().max() < 1e-4  # still above the canonical origin
+
+
+def test_both_frames_of_a_pair_are_augmented_alike() -> None:
+    tc = dataclasses.replace(get_config("tiny").train, aug_mirror_p=0.5, aug_betas_p=0.5)
+    augment = make_augment(body, tc)
+    assert augment is not None
+    half = _frames(8)
+    batch = {k: torch.cat([v, v]) for k, v in half.items()}  # pairs of identical frames
+    out = augment(batch, torch.Generator().manual_seed(1), pairs=True)
+    changed = (out["pose"][:8] - half["pose"]).abs().amax((1, 2)) > 1e-6
+    assert changed.any() and not changed.all()  # some pairs mirrored or re-posed, some left
+    for k, v in out.items():
+        assert torch.allclose(v[:8], v[8:], atol=1e-6), k

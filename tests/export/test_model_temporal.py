@@ -145,3 +145,48 @@ def test_a_temporal_model_trains_and_resumes_exactly(tmp_path: Path) -> None:
     for k, v in a.state_dict().items():
         assert torch.allclose(v, b.state_dict()[k], atol=1e-6), k
     assert math.isfinite(float(a.temporal.std.sum()))  # type: ignore[union-attr]
+
+
+def test_pairs_are_a_frame_and_the_one_before_it_in_its_clip(tmp_path: Path) -> None:
+    data = write_synthetic_dataset(tmp_path / "data", n_train=300, n_val=64, n_test=8)
+    d = train.Data.load(data, 64, torch.device("cpu"), 0.0, window=6)
+    b = d.batch(64, torch.Generator().manual_seed(0), pairs=True)
+    assert b["pose"].shape[0] == 64
+    now, before = slice(0, 32), slice(32, 64)
+    # Frame t - 1's window is frame t's shifted by one slot (both clamped to the clip's first frame) ...
+    assert torch.equal(b["win_obs"][before, 1:], b["win_obs"][now, :-1])
+    # ... and its pose is the one in the slot before t.
+    assert torch.equal(b["pose"][before], b["win_pose"][now, -2])
+    assert not torch.equal(b["pose"][before], b["pose"][now])
+    per_frame = train.Data.load(data, 64, torch.device("cpu"), 0.0, window=1)
+    with pytest.raises(ValueError, match="pairs of consecutive frames need a temporal dataset"):
+        per_frame.batch(8, torch.Generator(), pairs=True)
+
+
+def test_error_speed_counts_only_an_error_that_changes() -> None:
+    from flag_avatar.model.losses import error_speed
+
+    g = torch.Generator().manual_seed(0)
+    true = torch.randn(4, 22, 3, generator=g)
+    offset = torch.randn(2, 22, 3, generator=g)
+    # The same error at t and t - 1 (and any shift of the whole body) adds no jitter.
+    held = true + torch.cat([offset, offset]) + torch.randn(4, 1, 3, generator=g)
+    assert float(error_speed(held, true, 30.0)) < 1e-5
+    moved = held.clone()
+    moved[0, 4] += torch.tensor([0.01, 0.0, 0.0])  # one joint of the first pair's frame t, 1 cm
+    assert math.isclose(float(error_speed(moved, true, 30.0)), 0.3 / (2 * 22), rel_tol=2e-3)
+
+
+def test_the_error_speed_needs_a_temporal_model(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match=r"train.w_speed: .*temporal.window > 1"):
+        get_config("tiny", ["train.w_speed=1.0"])
+    cfg = get_config("tiny-temporal", ["train.w_speed=1.0"])
+    assert cfg.train.w_speed == 1.0
+    data = write_synthetic_dataset(tmp_path / "data", n_train=300, n_val=64, n_test=8)
+    out = tmp_path / "run"
+    assert train.main(["--config", "tiny-temporal", "--set", "train.w_speed=1.0", "--data", str(data),
+                       "--out", str(out), "--fk", "simple", "--quiet", "--threads", "1"]) == 0
+    speeds = {(r["stage"], r["metric"]): float(r["value"]) for r in train.read_log(out / "log.csv")
+              if r["metric"] in ("mode_speed", "lra_speed")}
+    assert {("flow", "mode_speed"), ("lra", "lra_speed")} <= set(speeds)
+    assert all(math.isfinite(v) and v > 0 for v in speeds.values())

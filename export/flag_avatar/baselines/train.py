@@ -28,7 +28,7 @@ from flag_avatar.evaluate.flag import FlagModel, batched, full_visibility
 from flag_avatar.evaluate.kinematics import Kinematics, fk
 from flag_avatar.model.data import source_weights
 from flag_avatar.model.kinematics import fk_of
-from flag_avatar.model.losses import pose_loss, pose_terms
+from flag_avatar.model.losses import error_speed, pose_loss, pose_terms
 from flag_avatar.train import Augment, head_aligned_errors_mm
 
 FORMAT = "flag-avatar/baselines-v1"
@@ -46,6 +46,7 @@ class Budget:
     weight_decay: float = 0.0
     w_wrist: float = 3.0  # as FLAG's pose loss
     w_joints: float = 1.0
+    w_speed: float = 0.0  # temporal regressor only: as FLAG's train.w_speed
     eval_every: int = 500  # validation for the regressor's step selection
     source_balance: float = 0.0  # as FLAG's train.source_balance: frame weight (frames of its source)^-x
 
@@ -92,11 +93,16 @@ def regressor_loss(
 
 
 def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, joints: Tensor,
-                   w_wrist: float, w_joints: float = 1.0) -> Tensor:
-    """`regressor_loss` of predicted local rotations (B,22,3,3), whichever model predicted them."""
+                   w_wrist: float, w_joints: float = 1.0, w_speed: float = 0.0,
+                   pair_rate: float | None = None) -> Tensor:
+    """`regressor_loss` of predicted local rotations (B,22,3,3), whichever model predicted them; with
+    `pair_rate`, a batch of pairs of consecutive frames, plus w_speed * their `error_speed`."""
     gt_rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3))
     pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
-    return pose_loss(pose_terms(rot, pred, gt_rot, joints), w_wrist, w_joints)
+    terms = pose_terms(rot, pred, gt_rot, joints)
+    if pair_rate is not None:
+        terms["speed"] = error_speed(pred, joints, pair_rate)
+    return pose_loss(terms, w_wrist, w_joints, w_speed)
 
 
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:

@@ -26,12 +26,13 @@ from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.data import load_split, select_frames
 from flag_avatar.evaluate.flag import load_flag
 from flag_avatar.evaluate.kinematics import load_body
+from flag_avatar.evaluate.metrics import jitter
 from flag_avatar.hands.latent_fit import LatentFitConfig
 from flag_avatar.model.config import override_value
 from flag_avatar.model.flag import FlagModel
 from flag_avatar.paths import ROOT, display
 
-COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm")
+COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm", "jitter")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -81,7 +82,8 @@ def main(argv: list[str] | None = None) -> int:
     selection = select_frames(full, args.max_frames, args.window, args.seed)
     split = full.take(selection.indices)
     body = load_body(args.body)
-    print(f"{args.split}: {len(split)} frames ({selection.note})\n")
+    gt_jitter = jitter(split.to_world(split.joints), split.clip_id, split.frame)
+    print(f"{args.split}: {len(split)} frames ({selection.note}); ground-truth jitter {gt_jitter:.3f} m/s^2\n")
     print("| weights | decoding | " + " | ".join(c.removesuffix("_cm") for c in COLUMNS) + " |")
     print("| --- | --- |" + " ---: |" * len(COLUMNS))
 

@@ -99,6 +99,10 @@ class TrainConfig:
     # head-relative wrists (m). 10 beat 3 on validation for the whole body, not only the wrists.
     w_wrist: float = 10.0
     w_joints: float = 1.0  # of the root-relative joints (m); rotations are about 3x their size at start
+    # Temporal models: weight of the speed (m/s) at which the head-relative joint error changes between
+    # consecutive frames (`losses.error_speed`), the jitter the output adds to the motion. Above 0, every
+    # batch is half frames t, half their frames t - 1, each pair augmented alike.
+    w_speed: float = 0.0
     w_mjp: float = 1.0
     w_rec: float = 1.0
     w_lra_nll: float = 1.0  # lra_nll is already per dimension
@@ -117,6 +121,11 @@ class Config:
     lra: LRAConfig = field(default_factory=LRAConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     temporal: TemporalConfig = field(default_factory=TemporalConfig)
+
+    def __post_init__(self) -> None:
+        if self.train.w_speed > 0 and self.temporal.window <= 1:
+            raise ValueError("train.w_speed: the error speed needs consecutive frames, a temporal model "
+                             "(temporal.window > 1)")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -71,17 +71,35 @@ def pose_terms(pred_rot: Tensor, pred_joints: Tensor, true_rot: Tensor,
     }
 
 
-def pose_loss(terms: dict[str, Tensor], w_wrist: float, w_joints: float = 1.0) -> Tensor:
-    return terms["rot"] + w_joints * terms["joints"] + w_wrist * terms["wrist"]
+def error_speed(pred_joints: Tensor, true_joints: Tensor, rate: float) -> Tensor:
+    """For a batch of pairs (first half frames t, second half the frames t - 1 of the same clips): the
+    mean speed (m/s) at which the head-relative joint error changes from one frame to the next. Jitter
+    is measured on head-aligned joints, so an error that holds still adds none."""
+    def err(pred: Tensor, true: Tensor) -> Tensor:
+        return (pred - pred[:, HEAD : HEAD + 1]) - (true - true[:, HEAD : HEAD + 1])
+
+    h = pred_joints.shape[0] // 2
+    e = err(pred_joints, true_joints)
+    return ((e[:h] - e[h : 2 * h]).norm(dim=-1) * rate).mean()
+
+
+def pose_loss(terms: dict[str, Tensor], w_wrist: float, w_joints: float = 1.0,
+              w_speed: float = 0.0) -> Tensor:
+    loss = terms["rot"] + w_joints * terms["joints"] + w_wrist * terms["wrist"]
+    return loss + w_speed * terms["speed"] if "speed" in terms else loss
 
 
 def decoded_pose_terms(fk: FK, betas: Tensor, aa_pred: Tensor, aa_true: Tensor,
-                       true_joints: Tensor) -> dict[str, Tensor]:
-    """`pose_terms` of a predicted axis-angle pose against the true pose and its joints."""
+                       true_joints: Tensor, pair_rate: float | None = None) -> dict[str, Tensor]:
+    """`pose_terms` of a predicted axis-angle pose against the true pose and its joints; with
+    `pair_rate` (frames per second of a batch of pairs) also their `error_speed` ("speed")."""
     j, _ = fk(betas, aa_pred.reshape(-1, NUM_JOINTS, 3))
     m1 = R.axis_angle_to_matrix(aa_pred.reshape(-1, NUM_JOINTS, 3))
     m2 = R.axis_angle_to_matrix(aa_true.reshape(-1, NUM_JOINTS, 3))
-    return pose_terms(m1, j, m2, true_joints)
+    terms = pose_terms(m1, j, m2, true_joints)
+    if pair_rate is not None:
+        terms["speed"] = error_speed(j, true_joints, pair_rate)
+    return terms
 
 
 def mjp_loss(pred: Tensor, target: Tensor, visible: Tensor) -> Tensor:
@@ -93,10 +111,12 @@ def mjp_loss(pred: Tensor, target: Tensor, visible: Tensor) -> Tensor:
 
 def lra_losses(flow: ConditionalRealNVP, context: Tensor, mu: Tensor, log_sigma: Tensor, pose: Tensor,
                z_star: Tensor, betas: Tensor, fk: FK | None = None,
-               target_joints: Tensor | None = None, latent_trains_mu: bool = True) -> dict[str, Tensor]:
+               target_joints: Tensor | None = None, latent_trains_mu: bool = True,
+               pair_rate: float | None = None) -> dict[str, Tensor]:
     """Eq. 8 against the frozen flow's oracle latent z* = f_theta^-1(pose): NLL of z* under N(mu, sigma)
     (per dimension), ||mu - z*||^2 (per dimension), and the pose decoded from mu, f_theta(mu), against
-    the true pose: rotations, and with FK root-relative joints and head-relative wrists (`pose_terms`).
+    the true pose: rotations, and with FK root-relative joints and head-relative wrists (`pose_terms`),
+    with `pair_rate` also the `error_speed` of a batch of pairs.
     `target_joints` are the true joints; without them they come from FK of the true pose.
     With `latent_trains_mu` False the two latent terms see mu detached: mu is then moved only by the
     decoded pose, and sigma learns the spread of z* around it."""
@@ -111,6 +131,8 @@ def lra_losses(flow: ConditionalRealNVP, context: Tensor, mu: Tensor, log_sigma:
         return out
     if target_joints is None:
         target_joints = fk(betas, pose.reshape(-1, NUM_JOINTS, 3))[0]
-    terms = decoded_pose_terms(fk, betas, decoded, pose, target_joints)
+    terms = decoded_pose_terms(fk, betas, decoded, pose, target_joints, pair_rate)
     out.update({"lra_pose": terms["rot"], "lra_joints": terms["joints"], "lra_wrist": terms["wrist"]})
+    if "speed" in terms:
+        out["lra_speed"] = terms["speed"]
     return out
