@@ -123,7 +123,8 @@ class Augment(Protocol):
 
 def per_pair(x: Tensor, pairs: bool) -> Tensor:
     """Per-row draws for a batch of pairs (`Data.batch(pairs=True)`): the second half repeats the first,
-    so both frames of a pair get the same augmentation, visibility and body."""
+    so both frames of a pair get the same body, mirroring, hand visibility and LRA mask (the headset
+    simulation of their windows is drawn per frame)."""
     if not pairs:
         return x
     h = x.shape[0] // 2
@@ -567,7 +568,8 @@ class Trainer:
                     window: Window | None = None) -> tuple[dict[str, Tensor], Tensor]:
         tc = self.cfg.train
         feats = joint_features(batch)
-        visible = sample_visible(progress, tc.curriculum_ramp, vis.cpu(), g).to(self.device)
+        visible = per_pair(sample_visible(progress, tc.curriculum_ramp, vis.cpu(), g),
+                           self.pair_rate is not None).to(self.device)
         with torch.no_grad():
             temporal = self._temporal(window)
         out = self.model.lra_forward(feats, visible, batch["betas"], vis, temporal)
