@@ -83,7 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     split = full.take(selection.indices)
     body = load_body(args.body)
     gt_jitter = jitter(split.to_world(split.joints), split.clip_id, split.frame)
-    print(f"{args.split}: {len(split)} frames ({selection.note}); ground-truth jitter {gt_jitter:.3f} m/s^2\n")
+    print(f"{args.split}: {len(split)} frames ({selection.note}); "
+          f"ground-truth jitter {gt_jitter:.3f} m/s^2\n")
     print("| weights | decoding | " + " | ".join(c.removesuffix("_cm") for c in COLUMNS) + " |")
     print("| --- | --- |" + " ---: |" * len(COLUMNS))
 

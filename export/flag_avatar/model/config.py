@@ -101,7 +101,8 @@ class TrainConfig:
     w_joints: float = 1.0  # of the root-relative joints (m); rotations are about 3x their size at start
     # Temporal models: weight of the speed (m/s) at which the head-relative joint error changes between
     # consecutive frames (`losses.error_speed`), the jitter the output adds to the motion. Above 0, every
-    # batch is half frames t, half their frames t - 1, each pair augmented alike.
+    # batch is half frames t, half their frames t - 1, each pair augmented alike. Off in the shipped
+    # temporal set: weight 2 cut validation jitter 4.29 -> 3.31 m/s^2 and cost 0.06 cm full body.
     w_speed: float = 0.0
     w_mjp: float = 1.0
     w_rec: float = 1.0
