@@ -28,7 +28,7 @@ from flag_avatar.evaluate.flag import FlagModel, batched, full_visibility
 from flag_avatar.evaluate.kinematics import Kinematics, fk
 from flag_avatar.model.data import source_weights
 from flag_avatar.model.kinematics import fk_of
-from flag_avatar.model.losses import error_speed, pose_loss, pose_terms
+from flag_avatar.model.losses import pose_loss, pose_terms
 from flag_avatar.train import Augment, head_aligned_errors_mm
 
 FORMAT = "flag-avatar/baselines-v1"
@@ -99,10 +99,7 @@ def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, j
     `pair_rate`, a batch of pairs of consecutive frames, plus w_speed * their `error_speed`."""
     gt_rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3))
     pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
-    terms = pose_terms(rot, pred, gt_rot, joints)
-    if pair_rate is not None:
-        terms["speed"] = error_speed(pred, joints, pair_rate)
-    return pose_loss(terms, w_wrist, w_joints, w_speed)
+    return pose_loss(pose_terms(rot, pred, gt_rot, joints, pair_rate), w_wrist, w_joints, w_speed)
 
 
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:

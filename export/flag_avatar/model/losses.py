@@ -54,32 +54,33 @@ def rot6d_distance(pose6d: Tensor, aa_true: Tensor) -> Tensor:
     return ((m1 - m2) ** 2).sum((-1, -2)).mean()
 
 
-def pose_terms(pred_rot: Tensor, pred_joints: Tensor, true_rot: Tensor,
-               true_joints: Tensor) -> dict[str, Tensor]:
+def pose_terms(pred_rot: Tensor, pred_joints: Tensor, true_rot: Tensor, true_joints: Tensor,
+               pair_rate: float | None = None) -> dict[str, Tensor]:
     """What a decoded pose is judged on: local rotations (B,22,3,3) as a mean squared Frobenius distance
-    per joint, joints (B,22,3) root-relative and the wrists head-relative, as mean distances in metres.
+    per joint, joints (B,22,3) root-relative and the wrists head-relative, as mean distances in metres;
+    with `pair_rate` (frames per second of a batch of pairs) also their `error_speed` ("speed").
     Joints may carry any translation (only differences count), so the dataset's joints need no FK."""
     def rel(j: Tensor) -> Tensor:
         return j - j[:, :1]
 
     hand = (pred_joints[:, WRISTS] - pred_joints[:, HEAD : HEAD + 1]) - (
         true_joints[:, WRISTS] - true_joints[:, HEAD : HEAD + 1])
-    return {
+    terms = {
         "rot": (pred_rot - true_rot).square().sum((-1, -2)).mean(),
         "joints": (rel(pred_joints) - rel(true_joints)).norm(dim=-1).mean(),
         "wrist": hand.norm(dim=-1).mean(),
     }
+    if pair_rate is not None:
+        terms["speed"] = error_speed(pred_joints, true_joints, pair_rate)
+    return terms
 
 
 def error_speed(pred_joints: Tensor, true_joints: Tensor, rate: float) -> Tensor:
     """For a batch of pairs (first half frames t, second half the frames t - 1 of the same clips): the
     mean speed (m/s) at which the head-relative joint error changes from one frame to the next. Jitter
     is measured on head-aligned joints, so an error that holds still adds none."""
-    def err(pred: Tensor, true: Tensor) -> Tensor:
-        return (pred - pred[:, HEAD : HEAD + 1]) - (true - true[:, HEAD : HEAD + 1])
-
-    h = pred_joints.shape[0] // 2
-    e = err(pred_joints, true_joints)
+    e = (pred_joints - pred_joints[:, HEAD : HEAD + 1]) - (true_joints - true_joints[:, HEAD : HEAD + 1])
+    h = e.shape[0] // 2
     return ((e[:h] - e[h : 2 * h]).norm(dim=-1) * rate).mean()
 
 
@@ -91,15 +92,11 @@ def pose_loss(terms: dict[str, Tensor], w_wrist: float, w_joints: float = 1.0,
 
 def decoded_pose_terms(fk: FK, betas: Tensor, aa_pred: Tensor, aa_true: Tensor,
                        true_joints: Tensor, pair_rate: float | None = None) -> dict[str, Tensor]:
-    """`pose_terms` of a predicted axis-angle pose against the true pose and its joints; with
-    `pair_rate` (frames per second of a batch of pairs) also their `error_speed` ("speed")."""
+    """`pose_terms` of a predicted axis-angle pose against the true pose and its joints."""
     j, _ = fk(betas, aa_pred.reshape(-1, NUM_JOINTS, 3))
     m1 = R.axis_angle_to_matrix(aa_pred.reshape(-1, NUM_JOINTS, 3))
     m2 = R.axis_angle_to_matrix(aa_true.reshape(-1, NUM_JOINTS, 3))
-    terms = pose_terms(m1, j, m2, true_joints)
-    if pair_rate is not None:
-        terms["speed"] = error_speed(j, true_joints, pair_rate)
-    return terms
+    return pose_terms(m1, j, m2, true_joints, pair_rate)
 
 
 def mjp_loss(pred: Tensor, target: Tensor, visible: Tensor) -> Tensor:
