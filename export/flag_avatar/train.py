@@ -20,6 +20,7 @@ it and reproduces an uninterrupted run: every step's randomness is seeded by (se
 from __future__ import annotations
 
 import argparse
+import contextlib
 import copy
 import csv
 import math
@@ -36,6 +37,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from flag_avatar.model import Config, FlagModel, get_config
+from flag_avatar.model.average import WeightAverage
 from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.curriculum import sample_visible
 from flag_avatar.model.data import DatasetError, frame_sources, joint_features, load_split, source_weights
@@ -265,6 +267,8 @@ class Trainer:
         self.step = 0
         self.opt: torch.optim.Optimizer | None = None
         self.opt_state: dict[str, Any] | None = None
+        self.average: WeightAverage | None = None
+        self.average_state: dict[str, Any] | None = None
         self.wall = 0.0
         self.log_path = out / "log.csv"
         # Running sums of the train metrics since the last log row (checkpointed: resume logs the same).
@@ -284,6 +288,7 @@ class Trainer:
             "config": self.cfg.to_dict(),
             "model": self.model.state_dict(),
             "optimizer": self.opt.state_dict() if self.opt is not None else None,
+            "average": self.average.state_dict() if self.average is not None else None,
             "stage": self.stage,
             "step": self.step,
             "done": list(self.done),
@@ -309,6 +314,7 @@ class Trainer:
         self.model.load_state_dict(ck["model"])
         self.done, self.stage, self.step = list(ck["done"]), ck["stage"], int(ck["step"])
         self.opt_state, self.wall = ck["optimizer"], float(ck.get("wall_s", 0.0))
+        self.average_state = ck.get("average")
         self.acc, self.n_acc = dict(ck.get("acc", {})), int(ck.get("n_acc", 0))
         self.loss_ema = ck.get("loss_ema")
         self.loss_fast, self.rollbacks = ck.get("loss_fast"), int(ck.get("rollbacks", 0))
@@ -362,6 +368,7 @@ class Trainer:
                 raise TrainError(f"stage {stage}: needs {need} first in {self.out} (or --stage all)")
             if self.stage != stage:
                 self.stage, self.step, self.opt_state, self.loss_ema = stage, 0, None, None
+                self.average_state = None
                 self.loss_fast, self.rollbacks = None, 0
             self.healthy = None
             finished, budget = self._run_stage(stage, budget)
@@ -388,6 +395,10 @@ class Trainer:
         if self.opt_state is not None:
             self.opt.load_state_dict(self.opt_state)
             self.opt_state = None
+        self.average = WeightAverage(params, cfg.train.ema) if cfg.train.ema > 0 else None
+        if self.average is not None and self.average_state is not None:
+            self.average.load_state_dict(self.average_state)
+        self.average_state = None
         bar = tqdm(total=total, initial=self.step, desc=stage, disable=self.quiet, dynamic_ncols=True)
         t_last = time.perf_counter()
         while self.step < total:
@@ -418,7 +429,8 @@ class Trainer:
                 self.log(stage, self.step, "train", {**means, "lr": lr})
                 self.acc, self.n_acc = {}, 0
             if self.step % cfg.train.eval_every == 0 or self.step == total:
-                val = self.evaluate(stage)
+                with self._averaged():
+                    val = self.evaluate(stage)
                 val["epoch"] = self.step * cfg.train.batch / self.data.train["pose"].shape[0]
                 self.log(stage, self.step, "val", val)
                 shown = " ".join(f"{k}={v:.4g}" for k, v in val.items())
@@ -428,11 +440,17 @@ class Trainer:
                 self._keep_healthy()
                 self.save()
         bar.close()
+        if self.average is not None:
+            self.average.copy_to_params()
+            self.average = None
         self.done.append(stage)
         self.opt = None
         self.save()
         atomic_save(self.payload(), self.out / f"{stage}.pt")
         return True, budget
+
+    def _averaged(self) -> contextlib.AbstractContextManager[None]:
+        return self.average.applied() if self.average is not None else contextlib.nullcontext()
 
     def _above(self, margin: float) -> bool:
         if self.loss_fast is None or self.loss_ema is None:
@@ -448,6 +466,7 @@ class Trainer:
             return
         self.healthy = copy.deepcopy({
             "model": self.model.state_dict(), "optimizer": self.opt.state_dict(), "step": self.step,
+            "average": self.average.state_dict() if self.average is not None else None,
             "loss_ema": self.loss_ema, "loss_fast": self.loss_fast, "acc": self.acc, "n_acc": self.n_acc,
         })
 
@@ -461,6 +480,8 @@ class Trainer:
         diverged_at = self.step
         self.model.load_state_dict(h["model"])
         self.opt.load_state_dict(h["optimizer"])
+        if self.average is not None:
+            self.average.load_state_dict(h["average"])
         self.step, self.loss_ema, self.loss_fast = h["step"], h["loss_ema"], h["loss_fast"]
         self.acc, self.n_acc = h["acc"], h["n_acc"]
         self.rollbacks += 1
@@ -542,6 +563,8 @@ class Trainer:
         loss.backward()
         torch.nn.utils.clip_grad_norm_(self._params(stage), tc.grad_clip)
         self.opt.step()
+        if self.average is not None:
+            self.average.update()
         return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 0.0}
 
     def _temporal(self, window: Window | None) -> Tensor | None:
@@ -697,7 +720,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--data", type=Path, default=Path(".cache/dataset"))
     ap.add_argument("--out", type=Path, required=True)
     ap.add_argument("--config", default="shipped")
-    ap.add_argument("--set", nargs="*", default=[], metavar="SECTION.FIELD=VALUE",
+    ap.add_argument("--set", nargs="*", action="extend", default=[], metavar="SECTION.FIELD=VALUE",
                     help="override configuration fields, e.g. train.flow_steps=3000 flow.intermediate=()")
     ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     ap.add_argument("--seed", type=int, default=0)

@@ -67,3 +67,17 @@ def test_baselines_file_is_checked(tmp_path):
         store.load(bad)
     with pytest.raises(FileNotFoundError):
         store.load(tmp_path / "missing.pt")
+
+
+def test_the_regressor_with_a_weight_average_keeps_the_average_it_validated(data):
+    body, train, test, _ = data
+    kept = {}
+    for ema in (0.0, 0.9):
+        budget = store.Budget(minutes=10.0, max_steps=60, batch=64, hidden=32, depth=2, eval_every=60,
+                              ema=ema)
+        kept[ema] = store.train_regressor(train, body, budget, val=test)
+    (plain, _), (averaged, info) = kept[0.0], kept[0.9]
+    assert info["ema"] == 0.9 and info["selected_step"] == 60
+    # Same steps (the average does not steer training), other weights kept: the average's.
+    assert any(not torch.equal(p, q) for p, q in zip(plain.parameters(), averaged.parameters(), strict=True))
+    assert store.validation_mpjpe_mm(averaged, body, test) == pytest.approx(info["val_mpjpe_mm"], abs=0.01)

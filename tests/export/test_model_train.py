@@ -155,3 +155,39 @@ def test_a_stage_that_keeps_diverging_fails_clearly(dataset: Path, tmp_path: Pat
     with pytest.raises(train.TrainError, match="diverged again .* 3 rollbacks"):
         _run(dataset, out, "--stage", "flow", "--set", "train.flow_steps=60")
     assert not (out / "flow.pt").exists()
+
+
+def test_a_run_with_a_weight_average_resumes_exactly_and_ends_on_the_average(dataset: Path,
+                                                                             tmp_path: Path) -> None:
+    ema = ("--set", "train.ema=0.9")
+    straight, resumed, plain = tmp_path / "straight", tmp_path / "resumed", tmp_path / "plain"
+    assert _run(dataset, straight, "--stage", "flow", *ema, "--stop-after", "29") == 0
+    average_29 = torch.load(straight / "checkpoint.pt", weights_only=False)["average"]
+    assert average_29["updates"] == 29
+    assert _run(dataset, straight, "--stage", "flow", *ema, "--resume") == 0
+    assert _run(dataset, resumed, "--stage", "flow", *ema, "--stop-after", "17") == 0
+    assert _run(dataset, resumed, "--stage", "flow", *ema, "--resume") == 0
+    a = FlagModel.load(straight / "flow.pt").state_dict()
+    b = FlagModel.load(resumed / "flow.pt").state_dict()
+    for k in a:
+        assert torch.allclose(a[k], b[k], atol=1e-6), k
+    assert _rows(straight / "log.csv") == _rows(resumed / "log.csv")
+    # The average does not steer training: the run without it takes the same steps, and its flow.pt is
+    # step 30's weights. With it, flow.pt is the step-29 average moved towards them by 1 - d(30).
+    assert _run(dataset, plain, "--stage", "flow") == 0
+    last = FlagModel.load(plain / "flow.pt")
+    d = min(0.9, 31 / 40)
+    names = [f"flow.{n}" for n, _ in last.flow.named_parameters()]
+    assert len(names) == len(average_29["shadow"])
+    for name, shadow in zip(names, average_29["shadow"], strict=True):
+        expected = d * shadow + (1 - d) * last.state_dict()[name]
+        assert torch.allclose(a[name], expected, atol=1e-6), name
+    assert any(not torch.allclose(a[n], last.state_dict()[n]) for n in names)
+
+
+def test_repeated_set_options_all_apply(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "two-sets"
+    sets = ("--set", "train.ema=0.9", "--set", "train.flow_steps=12")
+    assert _run(dataset, out, "--stage", "flow", *sets) == 0
+    cfg = torch.load(out / "checkpoint.pt", weights_only=False)["config"]["train"]
+    assert (cfg["ema"], cfg["flow_steps"]) == (0.9, 12)

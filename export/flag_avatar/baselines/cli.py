@@ -44,6 +44,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--hidden", type=int, nargs="+", default=[512], help="MLP widths to try")
     t.add_argument("--depth", type=int, nargs="+", default=[3], help="MLP hidden layer counts to try")
     t.add_argument("--weight-decay", type=float, nargs="+", default=[0.0], help="AdamW weight decays to try")
+    t.add_argument("--ema", type=float, default=0.0,
+                   help="decay of the running average of the weights, validated and kept (FLAG's train.ema)")
     t.add_argument("--augment", choices=("on", "off"), nargs="+", default=["on"],
                    help="FLAG's mirroring / betas augmentation, on and/or off")
     t.add_argument("--source-balance", type=float, default=0.0,
@@ -100,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     for hidden, depth, wd, aug in grid:
         budget = Budget(minutes=args.minutes, max_steps=args.max_steps, batch=args.batch, seed=args.seed,
                         hidden=hidden, depth=depth, weight_decay=wd, w_wrist=args.w_wrist,
-                        w_joints=args.w_joints,
+                        w_joints=args.w_joints, ema=args.ema,
                         eval_every=args.eval_every, source_balance=args.source_balance)
         augment = make_augment(body, TrainConfig()) if aug == "on" else None
         print(f"training mlp_regressor (hidden {hidden}, depth {depth}, weight decay {wd:g}, augment {aug}) "

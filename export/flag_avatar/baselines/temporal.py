@@ -23,7 +23,7 @@ from torch import Tensor, nn
 
 from flag_avatar import rotations as R
 from flag_avatar.baselines.mlp import IN_DIM, inputs, rotation_mlp
-from flag_avatar.baselines.train import Budget, _cosine, rotations_loss
+from flag_avatar.baselines.train import Budget, _cosine, applied, averaged_weights, rotations_loss
 from flag_avatar.evaluate.flag import split_sha256
 from flag_avatar.evaluate.kinematics import NUM_JOINTS, load_body
 from flag_avatar.model.config import TemporalConfig, TrainConfig
@@ -72,6 +72,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
     ones = torch.ones(stats["pose"].shape[0], 2)
     model.set_input_stats(stats["obs"], stats["betas"], batch_window(stats, ones, cfg, g))
     opt = torch.optim.AdamW(model.parameters(), lr=budget.lr, weight_decay=budget.weight_decay)
+    average = averaged_weights(model, budget)
     fk = fk_of(body)
     v = data.val
     n_val = v["pose"].shape[0]
@@ -97,21 +98,22 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
         opt.zero_grad()
         loss.backward()
         opt.step()
+        if average is not None:
+            average.update()
         losses.append(loss.item())
         if (i + 1) % budget.eval_every == 0 or i + 1 == total:
             model.eval()
-            with torch.no_grad():
+            with applied(average), torch.no_grad():
                 p = model(v["obs"], v["betas"], val_window)
-            m = head_aligned_errors_mm(fk, v, p, torch.ones(n_val, 2))[0]
+                if (m := head_aligned_errors_mm(fk, v, p, torch.ones(n_val, 2))[0]) < best["mpjpe_mm"]:
+                    best.update(mpjpe_mm=m, step=i + 1, state=copy.deepcopy(model.state_dict()))
             curve.append((i + 1, m))
             print(f"temporal_regressor step {i + 1}/{total}: val {m:.2f} mm", file=sys.stderr)
-            if m < best["mpjpe_mm"]:
-                best.update(mpjpe_mm=m, step=i + 1, state=copy.deepcopy(model.state_dict()))
     model.load_state_dict(best["state"])
     model.eval()
     info = {"steps": total, "selected_step": best["step"], "val_mpjpe_mm": round(best["mpjpe_mm"], 2),
             "val_curve": curve, "seconds": round(time.perf_counter() - t0, 1), "batch": budget.batch,
-            "hidden": budget.hidden, "depth": budget.depth, "w_wrist": budget.w_wrist,
+            "hidden": budget.hidden, "depth": budget.depth, "ema": budget.ema, "w_wrist": budget.w_wrist,
             "w_joints": budget.w_joints, "w_speed": budget.w_speed, "source_balance": budget.source_balance,
             "augment": augment is not None,
             "final_loss": float(sum(losses[-100:]) / max(1, len(losses[-100:])))}
@@ -154,6 +156,8 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--w-joints", type=float, default=1.0, help="joint weight of the pose loss (as FLAG's)")
     t.add_argument("--w-speed", type=float, default=0.0,
                    help="weight of the error speed between consecutive frames (as FLAG's train.w_speed)")
+    t.add_argument("--ema", type=float, default=0.0,
+                   help="decay of the running average of the weights, validated and kept (FLAG's train.ema)")
     t.add_argument("--hidden", type=int, default=1024, help="as the shipped per-frame regressor")
     t.add_argument("--depth", type=int, default=3)
     t.add_argument("--batch", type=int, default=256)
@@ -171,7 +175,7 @@ def main(args: argparse.Namespace) -> int:
     body = load_body(args.body)
     budget = Budget(max_steps=args.max_steps, eval_every=args.eval_every, source_balance=args.source_balance,
                     w_wrist=args.w_wrist, w_joints=args.w_joints, w_speed=args.w_speed, seed=args.seed,
-                    hidden=args.hidden, depth=args.depth, batch=args.batch)
+                    ema=args.ema, hidden=args.hidden, depth=args.depth, batch=args.batch)
     augment = make_augment(body, TrainConfig()) if args.augment == "on" else None
     model, info = train_temporal_regressor(data, body, budget, cfg, augment)
     meta = {"data": display(args.data), "window": args.window, "regressor": info,

@@ -8,6 +8,7 @@ what they were trained on so the evaluation can refuse stale weights.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import math
 import time
@@ -26,6 +27,7 @@ from flag_avatar.baselines.mlp import LatentRegressor, Regressor, inputs
 from flag_avatar.evaluate.data import Split
 from flag_avatar.evaluate.flag import FlagModel, batched, full_visibility
 from flag_avatar.evaluate.kinematics import Kinematics, fk
+from flag_avatar.model.average import WeightAverage
 from flag_avatar.model.data import source_weights
 from flag_avatar.model.kinematics import fk_of
 from flag_avatar.model.losses import pose_loss, pose_terms
@@ -44,6 +46,7 @@ class Budget:
     hidden: int = 512
     depth: int = 3
     weight_decay: float = 0.0
+    ema: float = 0.0  # as FLAG's train.ema: validated and kept weights are the running average
     w_wrist: float = 3.0  # as FLAG's pose loss
     w_joints: float = 1.0
     w_speed: float = 0.0  # temporal regressor only: as FLAG's train.w_speed
@@ -102,6 +105,15 @@ def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, j
     return pose_loss(pose_terms(rot, pred, gt_rot, joints, pair_rate), w_wrist, w_joints, w_speed)
 
 
+def averaged_weights(model: torch.nn.Module, budget: Budget) -> WeightAverage | None:
+    return WeightAverage(list(model.parameters()), budget.ema) if budget.ema > 0 else None
+
+
+def applied(average: WeightAverage | None) -> contextlib.AbstractContextManager[None]:
+    """The averaged weights in the model within the block (step selection checks and keeps them)."""
+    return average.applied() if average is not None else contextlib.nullcontext()
+
+
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:
     return {"pose": split.pose[idx], "trans": split.trans[idx], "betas": split.betas[idx],
             "joints": split.joints[idx], "obs": split.obs[idx]}
@@ -124,6 +136,7 @@ def train_regressor(
     model = Regressor(hidden=budget.hidden, depth=budget.depth)
     model.mlp.set_input_stats(inputs(train.obs, train.betas))
     opt = torch.optim.AdamW(model.parameters(), lr=budget.lr, weight_decay=budget.weight_decay)
+    average = averaged_weights(model, budget)
     g = torch.Generator().manual_seed(budget.seed)
     n = len(train)
     best: dict[str, Any] = {"mpjpe_mm": math.inf, "step": 0, "state": None}
@@ -149,23 +162,29 @@ def train_regressor(
         opt.zero_grad()
         loss.backward()
         opt.step()
+        if average is not None:
+            average.update()
         if val is not None and ((i + 1) % budget.eval_every == 0 or i + 1 == total):
             model.eval()
-            m = validation_mpjpe_mm(model, body, val)
-            curve.append((i + 1, m))
-            if m < best["mpjpe_mm"]:
-                best.update(mpjpe_mm=m, step=i + 1, state=copy.deepcopy(model.state_dict()))
+            with applied(average):
+                m = validation_mpjpe_mm(model, body, val)
+                curve.append((i + 1, m))
+                if m < best["mpjpe_mm"]:
+                    best.update(mpjpe_mm=m, step=i + 1, state=copy.deepcopy(model.state_dict()))
         return loss.item()
 
     total, losses = _steps_for_budget(step, budget, "mlp_regressor")
     if best["state"] is not None:
         model.load_state_dict(best["state"])
+    elif average is not None:
+        average.copy_to_params()
     model.eval()
     info: dict[str, Any] = {
         "steps": total, "final_loss": float(np.mean(losses[-100:])), "batch": budget.batch,
         "seconds": round(time.perf_counter() - t0, 1), "augment": augment is not None,
         "hidden": budget.hidden, "depth": budget.depth, "weight_decay": budget.weight_decay,
-        "source_balance": budget.source_balance, "w_wrist": budget.w_wrist, "w_joints": budget.w_joints,
+        "ema": budget.ema, "source_balance": budget.source_balance, "w_wrist": budget.w_wrist,
+        "w_joints": budget.w_joints,
     }
     if val is not None:
         info.update(selected_step=best["step"], val_mpjpe_mm=round(best["mpjpe_mm"], 2), val_curve=curve)

@@ -77,6 +77,9 @@ class TrainConfig:
     lra_lr: float = 5e-4
     finetune_lr_scale: float = 0.3
     weight_decay: float = 1e-5
+    # Decay of an exponential moving average of each stage's trained weights (`model.average`), which
+    # validation checks and the stage keeps in place of its last step's; 0: off.
+    ema: float = 0.0
     warmup: int = 200
     grad_clip: float = 5.0
     eval_every: int = 1000  # one "epoch" of monitoring: val metrics, CSV flush, loss plot
