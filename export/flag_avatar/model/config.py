@@ -104,8 +104,8 @@ class TrainConfig:
     w_joints: float = 1.0  # of the root-relative joints (m); rotations are about 3x their size at start
     # Temporal models: weight of the speed (m/s) at which the head-relative joint error changes between
     # consecutive frames (`losses.error_speed`), the jitter the output adds to the motion. Above 0, every
-    # batch is half frames t, half their frames t - 1, each pair augmented alike. Off in the shipped
-    # temporal set: weight 2 cut validation jitter 4.29 -> 3.31 m/s^2 and cost 0.06 cm full body.
+    # batch is half frames t, half their frames t - 1, each pair augmented alike. 2 in the shipped
+    # temporal set: it cut validation jitter from 4.3-4.4 to 3.3 m/s^2 (ground truth 3.0).
     w_speed: float = 0.0
     w_mjp: float = 1.0
     w_rec: float = 1.0
@@ -129,7 +129,7 @@ class Config:
     def __post_init__(self) -> None:
         if self.train.w_speed > 0 and self.temporal.window <= 1:
             raise ValueError("train.w_speed: the error speed needs consecutive frames, a temporal model "
-                             "(temporal.window > 1)")
+                             "(temporal.window > 1); a per-frame model takes train.w_speed=0")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -184,9 +184,11 @@ def nll_only() -> Config:
 def temporal() -> Config:
     """The shipped model conditioned on a window of the last second of tracking (30 frames; 15 and 45
     were no better on validation), with NLL weight 0.3 (0.1 lost on validation once the condition
-    holds the window) and joint weight 10 (4.46 cm full body on validation against 4.54 at 5 and 4.63
-    at 1). Validation every 500 steps, as the shipped temporal run was trained."""
-    return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3, w_joints=10.0),
+    holds the window), joint weight 10 (4.46 cm full body on validation against 4.54 at 5 and 4.63
+    at 1), speed weight 2 and a weight average of decay 0.999 (two seeds: 4.49 cm mean and jitter 3.3
+    m/s^2, against 4.55 and 4.4 without both). Validation every 500 steps."""
+    return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3, w_joints=10.0, w_speed=2.0,
+                                                     ema=0.999),
                   temporal=TemporalConfig(window=30))
 
 
