@@ -20,7 +20,6 @@ it and reproduces an uninterrupted run: every step's randomness is seeded by (se
 from __future__ import annotations
 
 import argparse
-import contextlib
 import copy
 import csv
 import math
@@ -37,7 +36,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from flag_avatar.model import Config, FlagModel, get_config
-from flag_avatar.model.average import WeightAverage
+from flag_avatar.model.average import WeightAverage, applied, weight_average
 from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.curriculum import sample_visible
 from flag_avatar.model.data import DatasetError, frame_sources, joint_features, load_split, source_weights
@@ -395,7 +394,7 @@ class Trainer:
         if self.opt_state is not None:
             self.opt.load_state_dict(self.opt_state)
             self.opt_state = None
-        self.average = WeightAverage(params, cfg.train.ema) if cfg.train.ema > 0 else None
+        self.average = weight_average(params, cfg.train.ema)
         if self.average is not None and self.average_state is not None:
             self.average.load_state_dict(self.average_state)
         self.average_state = None
@@ -429,7 +428,7 @@ class Trainer:
                 self.log(stage, self.step, "train", {**means, "lr": lr})
                 self.acc, self.n_acc = {}, 0
             if self.step % cfg.train.eval_every == 0 or self.step == total:
-                with self._averaged():
+                with applied(self.average):
                     val = self.evaluate(stage)
                 val["epoch"] = self.step * cfg.train.batch / self.data.train["pose"].shape[0]
                 self.log(stage, self.step, "val", val)
@@ -448,9 +447,6 @@ class Trainer:
         self.save()
         atomic_save(self.payload(), self.out / f"{stage}.pt")
         return True, budget
-
-    def _averaged(self) -> contextlib.AbstractContextManager[None]:
-        return self.average.applied() if self.average is not None else contextlib.nullcontext()
 
     def _above(self, margin: float) -> bool:
         if self.loss_fast is None or self.loss_ema is None:

@@ -23,9 +23,10 @@ from torch import Tensor, nn
 
 from flag_avatar import rotations as R
 from flag_avatar.baselines.mlp import IN_DIM, inputs, rotation_mlp
-from flag_avatar.baselines.train import Budget, _cosine, applied, averaged_weights, rotations_loss
+from flag_avatar.baselines.train import Budget, _cosine, rotations_loss
 from flag_avatar.evaluate.flag import split_sha256
 from flag_avatar.evaluate.kinematics import NUM_JOINTS, load_body
+from flag_avatar.model.average import applied, weight_average
 from flag_avatar.model.config import TemporalConfig, TrainConfig
 from flag_avatar.model.kinematics import fk_of
 from flag_avatar.model.temporal import TemporalEncoder, Window
@@ -72,7 +73,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
     ones = torch.ones(stats["pose"].shape[0], 2)
     model.set_input_stats(stats["obs"], stats["betas"], batch_window(stats, ones, cfg, g))
     opt = torch.optim.AdamW(model.parameters(), lr=budget.lr, weight_decay=budget.weight_decay)
-    average = averaged_weights(model, budget)
+    average = weight_average(list(model.parameters()), budget.ema)
     fk = fk_of(body)
     v = data.val
     n_val = v["pose"].shape[0]
@@ -103,9 +104,11 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
         losses.append(loss.item())
         if (i + 1) % budget.eval_every == 0 or i + 1 == total:
             model.eval()
+            # Step selection checks and keeps the averaged weights.
             with applied(average), torch.no_grad():
                 p = model(v["obs"], v["betas"], val_window)
-                if (m := head_aligned_errors_mm(fk, v, p, torch.ones(n_val, 2))[0]) < best["mpjpe_mm"]:
+                m = head_aligned_errors_mm(fk, v, p, torch.ones(n_val, 2))[0]
+                if m < best["mpjpe_mm"]:
                     best.update(mpjpe_mm=m, step=i + 1, state=copy.deepcopy(model.state_dict()))
             curve.append((i + 1, m))
             print(f"temporal_regressor step {i + 1}/{total}: val {m:.2f} mm", file=sys.stderr)

@@ -8,7 +8,6 @@ what they were trained on so the evaluation can refuse stale weights.
 
 from __future__ import annotations
 
-import contextlib
 import copy
 import math
 import time
@@ -27,7 +26,7 @@ from flag_avatar.baselines.mlp import LatentRegressor, Regressor, inputs
 from flag_avatar.evaluate.data import Split
 from flag_avatar.evaluate.flag import FlagModel, batched, full_visibility
 from flag_avatar.evaluate.kinematics import Kinematics, fk
-from flag_avatar.model.average import WeightAverage
+from flag_avatar.model.average import applied, weight_average
 from flag_avatar.model.data import source_weights
 from flag_avatar.model.kinematics import fk_of
 from flag_avatar.model.losses import pose_loss, pose_terms
@@ -105,15 +104,6 @@ def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, j
     return pose_loss(pose_terms(rot, pred, gt_rot, joints, pair_rate), w_wrist, w_joints, w_speed)
 
 
-def averaged_weights(model: torch.nn.Module, budget: Budget) -> WeightAverage | None:
-    return WeightAverage(list(model.parameters()), budget.ema) if budget.ema > 0 else None
-
-
-def applied(average: WeightAverage | None) -> contextlib.AbstractContextManager[None]:
-    """The averaged weights in the model within the block (step selection checks and keeps them)."""
-    return average.applied() if average is not None else contextlib.nullcontext()
-
-
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:
     return {"pose": split.pose[idx], "trans": split.trans[idx], "betas": split.betas[idx],
             "joints": split.joints[idx], "obs": split.obs[idx]}
@@ -136,7 +126,7 @@ def train_regressor(
     model = Regressor(hidden=budget.hidden, depth=budget.depth)
     model.mlp.set_input_stats(inputs(train.obs, train.betas))
     opt = torch.optim.AdamW(model.parameters(), lr=budget.lr, weight_decay=budget.weight_decay)
-    average = averaged_weights(model, budget)
+    average = weight_average(list(model.parameters()), budget.ema)
     g = torch.Generator().manual_seed(budget.seed)
     n = len(train)
     best: dict[str, Any] = {"mpjpe_mm": math.inf, "step": 0, "state": None}

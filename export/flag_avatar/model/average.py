@@ -7,7 +7,7 @@ wander (validation moves by ~0.3 mm between checks); their running mean does not
 from __future__ import annotations
 
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager, nullcontext
 from typing import Any
 
 import torch
@@ -58,3 +58,13 @@ class WeightAverage:
             raise ValueError("weight average: the saved average does not match the trained parameters")
         self.decay, self.updates = float(state["decay"]), int(state["updates"])
         self.shadow = [s.to(p.device).clone() for s, p in zip(shadow, self.params, strict=True)]
+
+
+def weight_average(params: list[nn.Parameter], decay: float) -> WeightAverage | None:
+    """The average of `params` with `decay`; None for decay 0 (off)."""
+    return WeightAverage(params, decay) if decay > 0 else None
+
+
+def applied(average: WeightAverage | None) -> AbstractContextManager[None]:
+    """`average.applied()`, or the trained weights as they are when there is no average."""
+    return average.applied() if average is not None else nullcontext()
