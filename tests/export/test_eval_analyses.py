@@ -10,7 +10,7 @@ from flag_avatar.evaluate import analyses
 from flag_avatar.evaluate.data import DatasetError, load_split, select_frames
 from flag_avatar.evaluate.flag import log_likelihood
 from flag_avatar.evaluate.metrics import consecutive_triples
-from flag_avatar.evaluate.optimise import FitConfig, optimisation_analysis
+from flag_avatar.evaluate.optimise import FitConfig, fit, optimisation_analysis
 from flag_avatar.evaluate.synthetic import (
     AffineFlow,
     StickBody,
@@ -85,6 +85,14 @@ def test_optimisation_decreases_the_objective(setup):
         assert len(curve["mpjpe_full_cm"]) == 6, name
         assert curve["objective"][-1] < curve["objective"][0], name
         assert all(math.isfinite(v) for v in curve["mpjpe_full_cm"])
+        # pose-space runs trace the two parts of the pose density, iterate by iterate
+        if name.startswith("pose"):
+            assert len(curve["logdet"]) == len(curve["latent_norm"]) == 6, name
+            assert all(math.isfinite(v) for v in curve["logdet"] + curve["latent_norm"]), name
+        else:
+            assert "logdet" not in curve, name
+    with pytest.raises(ValueError, match="needs space 'pose'"):
+        fit(model, body, sub, "latent", torch.zeros(len(sub), 66), FitConfig(iterations=1), prior="only")
 
 
 def test_visibility_and_calibration(setup):

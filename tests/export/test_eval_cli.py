@@ -2,6 +2,7 @@
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -114,6 +115,24 @@ def test_baselines_pick_the_regressor_with_the_lowest_validation_error(workspace
     assert [(r["hidden"], r["augment"]) for r in search] == [(32, False), (48, False)]
     assert meta["val_mpjpe_mm"] == min(r["val_mpjpe_mm"] for r in search)
     assert all(0 < r["selected_step"] <= r["steps"] for r in search)
+
+
+def test_keeping_the_regressor_keeps_its_seed_and_weights(workspace, tmp_path):
+    out = tmp_path / "baselines.pt"
+    shutil.copy(workspace / "baselines.pt", out)
+    before = baselines_store.load(out)
+    assert before.meta["regressor"]["seed"] == 0
+    # trained with seed 0; the latent MLP is retrained here with another seed
+    rc = baselines_cli.main(["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
+                             "--checkpoint", str(workspace / "flag.pt"), "--out", str(out),
+                             "--keep-regressor", "--max-steps", "5", "--batch", "32", "--seed", "7",
+                             "--augment", "off"])
+    assert rc == 0
+    after = baselines_store.load(out)
+    assert after.meta["seed"] == 7 and after.meta["regressor"]["seed"] == 0
+    assert after.meta["regressor"]["val_mpjpe_mm"] == before.meta["regressor"]["val_mpjpe_mm"]
+    kept = zip(before.regressor.state_dict().values(), after.regressor.state_dict().values(), strict=True)
+    assert all(torch.equal(a, b) for a, b in kept)
 
 
 def test_baselines_refuse_augmentation_without_a_shape_space(workspace, capsys):

@@ -96,7 +96,9 @@ def main(argv: list[str] | None = None) -> int:
             why = "holds no regressor trained on this train split"
             print(f"error: --keep-regressor: {display(args.out)} {why}", file=sys.stderr)
             return 2
-        regressor, meta["regressor"] = kept.regressor, kept.meta["regressor"]
+        # the kept regressor's seed, not this run's (files from before it was recorded per model)
+        regressor = kept.regressor
+        meta["regressor"] = {"seed": kept.meta.get("seed"), **kept.meta["regressor"]}
     axes = (args.hidden, args.depth, args.weight_decay, args.augment)
     grid = () if args.keep_regressor else itertools.product(*axes)
     for hidden, depth, wd, aug in grid:

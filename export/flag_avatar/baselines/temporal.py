@@ -118,7 +118,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
             "val_curve": curve, "seconds": round(time.perf_counter() - t0, 1), "batch": budget.batch,
             "hidden": budget.hidden, "depth": budget.depth, "ema": budget.ema, "w_wrist": budget.w_wrist,
             "w_joints": budget.w_joints, "w_speed": budget.w_speed, "source_balance": budget.source_balance,
-            "augment": augment is not None,
+            "augment": augment is not None, "seed": budget.seed,
             "final_loss": float(sum(losses[-100:]) / max(1, len(losses[-100:])))}
     return model, info
 

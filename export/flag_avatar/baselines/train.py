@@ -174,7 +174,7 @@ def train_regressor(
         "seconds": round(time.perf_counter() - t0, 1), "augment": augment is not None,
         "hidden": budget.hidden, "depth": budget.depth, "weight_decay": budget.weight_decay,
         "ema": budget.ema, "source_balance": budget.source_balance, "w_wrist": budget.w_wrist,
-        "w_joints": budget.w_joints,
+        "w_joints": budget.w_joints, "seed": budget.seed,
     }
     if val is not None:
         info.update(selected_step=best["step"], val_mpjpe_mm=round(best["mpjpe_mm"], 2), val_curve=curve)

@@ -4,7 +4,9 @@ the LRA's mu_H or from z = 0. MPJPE is recorded after every iteration.
 
 The prior is the flow's density with its N(0, I) base, as in the paper (`prior="flow"`), or with the LRA's
 region N(mu_H, Sigma_H) of the frame as the base (`prior="region"`, as the library's latent fit uses it):
-the density of poses FLAG considers for this observation rather than for any."""
+the density of poses FLAG considers for this observation rather than for any. Pose-space runs also record
+|z| and log|det| of the flow at every iterate: the pose density is the base density of z times the
+Jacobian, and `prior="only"` (the density alone, no observation) shows where its maximum lies."""
 
 from __future__ import annotations
 
@@ -64,12 +66,14 @@ def fit(
     prior: str = "flow",
 ) -> dict:
     """One L-BFGS run over all frames at once (their objectives are independent, so the sum is separable).
-    `prior` is "flow", "region" (module docstring) or "none" (a reference showing what the observation
-    fit alone does)."""
+    `prior` is "flow", "region" (module docstring), "none" (a reference showing what the observation
+    fit alone does) or "only" (the flow's density alone, no observation; pose space)."""
     if space not in ("pose", "latent"):
         raise ValueError(f"space must be 'pose' or 'latent', got {space!r}")
-    if prior not in ("flow", "region", "none"):
-        raise ValueError(f"prior must be 'flow', 'region' or 'none', got {prior!r}")
+    if prior not in ("flow", "region", "none", "only"):
+        raise ValueError(f"prior must be 'flow', 'region', 'none' or 'only', got {prior!r}")
+    if prior == "only" and space != "pose":
+        raise ValueError("prior 'only' maximises the pose density: it needs space 'pose'")
     n = len(split)
     vis = full_visibility(n)
     obs, betas = split.obs, split.betas
@@ -83,6 +87,8 @@ def fit(
 
     def objective() -> Tensor:
         pose = pose_of(var)
+        if prior == "only":
+            return -log_likelihood(model, pose, obs, betas, vis).sum() / n
         energy = observation_energy(body, pose, obs, betas, cfg)
         if prior == "none":
             return energy.sum() / n
@@ -111,6 +117,10 @@ def fit(
         curve["mpjpe_upper_cm"].append(upper)
         with torch.no_grad():
             curve["objective"].append(float(objective()))
+            if space == "pose":
+                z, logdet = model.normalize(pose.reshape(n, -1), obs, betas, vis)
+                curve["latent_norm"].append(float(z.norm(dim=-1).mean()))
+                curve["logdet"].append(float(logdet.mean()))
         curve["evaluations"].append(evals[0])
 
     curve: dict[str, list[float]] = {
@@ -118,6 +128,7 @@ def fit(
         "mpjpe_upper_cm": [],
         "objective": [],
         "evaluations": [],
+        **({"latent_norm": [], "logdet": []} if space == "pose" else {}),
     }
     record(pose_of(var).detach())
     # How steep the objective is where the run starts (mean per-frame gradient norm w.r.t. the variable).
@@ -146,6 +157,7 @@ def optimisation_analysis(model: FlagModel, body: Kinematics, split: Split, cfg:
         "latent_from_mu": fit(model, body, split, "latent", mu, cfg),
         "latent_from_zero": fit(model, body, split, "latent", zero, cfg),
         "pose_from_mu_no_prior": fit(model, body, split, "pose", mu, cfg, prior="none"),
+        "pose_from_mu_prior_only": fit(model, body, split, "pose", mu, cfg, prior="only"),
         "pose_from_mu_region": fit(model, body, split, "pose", mu, cfg, prior="region"),
         "latent_from_mu_region": fit(model, body, split, "latent", mu, cfg, prior="region"),
     }
@@ -157,8 +169,9 @@ def optimisation_analysis(model: FlagModel, body: Kinematics, split: Split, cfg:
             f"body translated to the observed head; sigma_p={cfg.sigma_pos} m, sigma_r={cfg.sigma_rot}) "
             "+ prior: "
             "the flow's NLL of the pose (pose space, Eq. 9) or 0.5|z|^2 (latent space, Eq. 10); "
-            "pose_from_mu_no_prior drops the prior (reference); *_region take the flow's density with the "
-            "LRA's N(mu_H, Sigma_H) as its base (pose space) or -log N(z; mu_H, Sigma_H) (latent space)"
+            "pose_from_mu_no_prior drops the prior, pose_from_mu_prior_only the observation (references); "
+            "*_region take the flow's density with the LRA's N(mu_H, Sigma_H) as its base (pose space) or "
+            "-log N(z; mu_H, Sigma_H) (latent space)"
         ),
         "optimizer": (
             f"torch L-BFGS, strong-Wolfe line search, history {cfg.history}, one step per iteration, "

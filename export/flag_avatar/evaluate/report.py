@@ -91,7 +91,8 @@ def plots(results: dict, raw: dict, img_dir: Path) -> dict[str, Path]:
                 range(len(c[key])),
                 c[key],
                 label=name.replace("_", " "),
-                linestyle=":" if "no_prior" in name else "-" if name.startswith("latent") else "--",
+                linestyle=(":" if "no_prior" in name or "prior_only" in name
+                           else "-" if name.startswith("latent") else "--"),
             )
         ax.set_xlabel("L-BFGS iteration")
         ax.set_ylabel("MPJPE (cm, root-relative)")
@@ -337,6 +338,19 @@ def discussion(results: dict) -> list[str]:
                 f". With the LRA's region N(mu_H, Sigma_H) as the base of the density, the prior of this "
                 f"observation rather than of any, pose space goes from {pr[0]:.2f} to {pr[-1]:.2f} cm and "
                 f"latent space from {lr[0]:.2f} to {lr[-1]:.2f} cm"
+            )
+        only = curves.get("pose_from_mu_prior_only", {})
+        if only.get("logdet") and only.get("latent_norm"):
+            o, ld, zn = only["mpjpe_full_cm"], only["logdet"], only["latent_norm"]
+            text += (
+                f". Maximising the flow's density alone (no observation) from mu_H takes MPJPE from "
+                f"{o[0]:.2f} to {o[-1]:.2f} cm while log|det| of the flow rises by {ld[-1] - ld[0]:.1f} nats "
+                f"and |z| grows from {zn[0]:.2f} to {zn[-1]:.2f}: "
+                + ("the density's maximum in pose space is not the decoded pose: the Jacobian term of "
+                   "Eq. 9 rewards poses where the flow concentrates its mass and pulls a pose-space fit "
+                   "away from the decoded pose"
+                   if o[-1] > o[0] + 0.05 and ld[-1] > ld[0] else
+                   "the density's maximum in pose space stays near the decoded pose")
             )
         g_pose = curves["pose_from_mu"].get("grad_norm_start", [None])[0]
         g_free = curves.get("pose_from_mu_no_prior", {}).get("grad_norm_start", [None])[0]
@@ -623,12 +637,13 @@ def write_markdown(path: Path, results: dict, images: dict[str, Path],
         "## Reproduce",
         "",
         "```sh",
-        "# the regressor: a grid on validation, then the best setting, source-balanced, for longer;",
-        "# the wrist weight FLAG ships (10) and a 12,000-step budget were tried too and lost on validation",
+        "# the regressor: a grid on validation, then the best setting, source-balanced, for longer, with a",
+        "# running average of its weights (seeds 0 and 1; 1 won on validation); the wrist weight FLAG ships",
+        "# (10) and a 12,000-step budget were tried too and lost on validation",
         "python -m flag_avatar.baselines train --hidden 512 1024 --weight-decay 0 1e-4 \\",
         "    --augment on off --minutes 4",
         "python -m flag_avatar.baselines train --hidden 1024 --augment on --source-balance 0.5 \\",
-        "    --minutes 12 --max-steps 4000",
+        "    --minutes 12 --max-steps 4000 --ema 0.999 --seed 1",
         "python -m flag_avatar.baselines train --keep-regressor --minutes 4   # the MLP latent (flag.pt)",
         "# the temporal regressor, with the joint weight the temporal set ships (10; 5 and 1 lost)",
         "python -m flag_avatar.baselines temporal --w-joints 10",
