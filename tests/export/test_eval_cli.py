@@ -222,6 +222,7 @@ def test_writes_documented_json_markdown_and_plots(workspace, tmp_path):
         "latent_from_mu",
         "latent_from_zero",
         "pose_from_mu_no_prior",
+        "pose_from_mu_prior_only",
         "pose_from_mu_region",
         "latent_from_mu_region",
     }
