@@ -64,3 +64,21 @@ def test_json_has_no_nan_and_no_numpy(tmp_path):
     report.write_json(path, {"a": float("nan"), "b": [np.float32(1.5), math.inf], "c": {"d": np.int64(3)}})
     assert json.loads(path.read_text()) == {"a": None, "b": [1.5, None], "c": {"d": 3}}
     assert not list(tmp_path.glob(".*tmp"))
+
+
+def test_the_prior_only_sentence_follows_the_curve():
+    def text(mpjpe, logdet):
+        r = _results(1.0, 4.0, 2.0, 5.0, 4.5)
+        flat = {"mpjpe_full_cm": [5.0, 5.0]}
+        r["optimisation"] = {"curves": {
+            "latent_from_zero": flat, "latent_from_mu": flat, "pose_from_mu": flat,
+            "pose_from_mu_prior_only": {"mpjpe_full_cm": mpjpe, "logdet": logdet, "latent_norm": [1.0, 3.0]},
+        }}
+        return "\n".join(report.discussion(r))
+
+    drifts = text([5.0, 5.8], [150.0, 165.0])
+    assert "from 5.00 to 5.80 cm while log|det| of the flow rises by 15.0 nats" in drifts
+    assert "is not the decoded pose: the Jacobian term of Eq. 9" in drifts
+    moved = text([5.0, 5.8], [150.0, 149.0])
+    assert "is not the decoded pose" in moved and "Jacobian" not in moved
+    assert "stays near the decoded pose" in text([5.0, 5.02], [150.0, 165.0])

@@ -346,12 +346,14 @@ def discussion(results: dict) -> list[str]:
                 f". Maximising the flow's density alone (no observation) from mu_H takes MPJPE from "
                 f"{o[0]:.2f} to {o[-1]:.2f} cm while log|det| of the flow rises by {ld[-1] - ld[0]:.1f} nats "
                 f"and |z| grows from {zn[0]:.2f} to {zn[-1]:.2f}: "
-                + ("the density's maximum in pose space is not the decoded pose: the Jacobian term of "
-                   "Eq. 9 rewards poses where the flow concentrates its mass and pulls a pose-space fit "
-                   "away from the decoded pose"
-                   if o[-1] > o[0] + 0.05 and ld[-1] > ld[0] else
-                   "the density's maximum in pose space stays near the decoded pose")
             )
+            if o[-1] <= o[0] + 0.05:
+                text += "the density's maximum in pose space stays near the decoded pose"
+            else:
+                text += "the density's maximum in pose space is not the decoded pose"
+                if ld[-1] > ld[0]:
+                    text += (": the Jacobian term of Eq. 9 rewards poses where the flow concentrates its "
+                             "mass and pulls a pose-space fit away from the decoded pose")
         g_pose = curves["pose_from_mu"].get("grad_norm_start", [None])[0]
         g_free = curves.get("pose_from_mu_no_prior", {}).get("grad_norm_start", [None])[0]
         if abs(pm[-1] - pm[0]) < 0.05 and isinstance(g_pose, float) and isinstance(g_free, float):
