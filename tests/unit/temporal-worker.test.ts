@@ -76,11 +76,13 @@ describe('worker entry with a temporal model', () => {
     scope.name = 'flag-avatar';
     vi.resetModules();
     await import('../../web/src/worker.js');
+    // A slow solve posts 'busy' heartbeats between answers, so count answers only.
+    const answers = () => posted.filter((p) => p.m.type !== 'busy');
     const reply = async (msg: ToWorker): Promise<FromWorker> => {
-      const before = posted.length;
+      const before = answers().length;
       scope.onmessage!({ data: msg });
-      await vi.waitFor(() => expect(posted.filter((p) => p.m.type !== 'busy').length).toBeGreaterThan(before), { timeout: 20_000 });
-      return posted.filter((p) => p.m.type !== 'busy').at(-1)!.m;
+      await vi.waitFor(() => expect(answers().length).toBeGreaterThan(before), { timeout: 20_000 });
+      return answers().at(-1)!.m;
     };
     expect(await reply({ type: 'init', id: 1, models: modelBytes(), urls, runtime: { numThreads: 1 }, skeleton, temporal: SPEC })).toMatchObject({ type: 'ok', id: 1 });
     const ok = await reply({ type: 'solve', id: 2, request: request() });
