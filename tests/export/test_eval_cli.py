@@ -135,6 +135,19 @@ def test_keeping_the_regressor_keeps_its_seed_and_weights(workspace, tmp_path):
     assert all(torch.equal(a, b) for a, b in kept)
 
 
+def test_no_latent_trains_the_regressor_only(workspace, tmp_path, capsys):
+    common = ["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
+              "--checkpoint", str(workspace / "flag.pt"), "--max-steps", "5", "--batch", "32",
+              "--augment", "off"]
+    out = tmp_path / "baselines.pt"
+    assert baselines_cli.main([*common, "--out", str(out), "--no-latent", "--hidden", "32"]) == 0
+    b = baselines_store.load(out)
+    assert b.regressor is not None and b.latent is None
+    assert b.meta["latent"] == {"missing": "not trained (--no-latent)"} and "flow" not in b.meta
+    assert baselines_cli.main([*common, "--out", str(out), "--no-latent", "--keep-regressor"]) == 2
+    assert "nothing to train" in capsys.readouterr().err
+
+
 def test_baselines_refuse_augmentation_without_a_shape_space(workspace, capsys):
     rc = baselines_cli.main(["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
                              "--out", str(workspace / "unused.pt"), "--augment", "on"])

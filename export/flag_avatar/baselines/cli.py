@@ -57,6 +57,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--eval-every", type=int, default=500)
     t.add_argument("--keep-regressor", action="store_true",
                    help="reuse OUT's regressor (same train split); train only the latent MLP")
+    t.add_argument("--no-latent", action="store_true",
+                   help="train the regressor only (the latent MLP needs the FLAG checkpoint it regresses)")
     t.add_argument("--latent-frames", type=int, default=200_000, help="training frames used for z*")
     t.add_argument("--seed", type=int, default=0)
     # One thread by default: small-batch training on a CPU shared with other jobs runs several times
@@ -89,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: --augment on re-poses frames on new betas, which needs the shipped body (.bin); "
               f"{display(args.body)} has no shape space: pass --augment off", file=sys.stderr)
         return 2
+    if args.keep_regressor and args.no_latent:
+        print("error: --keep-regressor with --no-latent leaves nothing to train", file=sys.stderr)
+        return 2
     regressor, search = None, []
     if args.keep_regressor:
         kept = load(args.out)
@@ -118,7 +123,9 @@ def main(argv: list[str] | None = None) -> int:
             {k: v for k, v in i.items() if k != "val_curve"} for i in search]}
     budget = Budget(minutes=args.minutes, max_steps=args.max_steps, batch=args.batch, seed=args.seed)
     latent = None
-    if args.checkpoint.is_file():
+    if args.no_latent:
+        meta["latent"] = {"missing": "not trained (--no-latent)"}
+    elif args.checkpoint.is_file():
         flow = load_flag(args.checkpoint)
         meta["flow"] = display(args.checkpoint)
         meta["flow_sha256"] = sha256_file(args.checkpoint)
