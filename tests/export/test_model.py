@@ -348,6 +348,22 @@ def test_config_overrides() -> None:
             get_config("shipped", [bad])
 
 
+def test_condition_encoder_depth() -> None:
+    """Deeper encoders load as they were saved; a payload from before the field keeps two layers."""
+    cfg = get_config("tiny", ["flow.context_layers=3"])
+    m = FlagModel(cfg)
+    linears = [x for x in m.flow.context_encoder.net if isinstance(x, torch.nn.Linear)]
+    assert [lin.out_features for lin in linears] == [cfg.flow.context_hidden] * 3
+    again = FlagModel.from_payload(m.checkpoint_payload())
+    pairs = zip(m.state_dict().values(), again.state_dict().values(), strict=True)
+    assert all(torch.equal(a, b) for a, b in pairs)
+    before = FlagModel(get_config("tiny")).checkpoint_payload()
+    before["config"]["flow"].pop("context_layers")
+    assert FlagModel.from_payload(before).cfg.flow.context_layers == 2
+    with pytest.raises(ValueError, match="context_layers"):
+        FlagModel(get_config("tiny", ["flow.context_layers=0"]))
+
+
 def test_source_balance_weights() -> None:
     from flag_avatar.model.data import source_weights
 

@@ -32,6 +32,8 @@ class FlowConfig:
     intermediate: tuple[int, ...] = ()
     mask_seed: int = 1234
     context_hidden: int = 128  # shared condition encoder width; 0 feeds the raw condition to every coupling
+    # Its depth: layers cost only hidden^2 weights each, once, where width is paid again in every coupling.
+    context_layers: int = 2
     dropout: float = 0.0  # inside the coupling networks
 
 

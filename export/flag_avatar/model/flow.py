@@ -153,10 +153,14 @@ class AffineCoupling(Transform):
 class ContextEncoder(nn.Module):
     """c -> h, a small MLP whose output every coupling reads in place of c."""
 
-    def __init__(self, context_dim: int, hidden: int) -> None:
+    def __init__(self, context_dim: int, hidden: int, layers: int = 2) -> None:
         super().__init__()
-        self.net = nn.Sequential(nn.Linear(context_dim, hidden), nn.SiLU(),
-                                 nn.Linear(hidden, hidden), nn.SiLU())
+        if layers < 1:
+            raise ValueError(f"flow.context_layers: {layers} (at least 1)")
+        mods: list[nn.Module] = []
+        for i in range(layers):
+            mods += [nn.Linear(context_dim if i == 0 else hidden, hidden), nn.SiLU()]
+        self.net = nn.Sequential(*mods)
 
     def forward(self, context: Tensor) -> Tensor:
         return self.net(context)
@@ -198,7 +202,8 @@ class ConditionalRealNVP(nn.Module):
         # One condition encoder shared by every coupling: the couplings then read features of c
         # learned once instead of each re-deriving them from the raw 39 numbers.
         self.context_encoder = (
-            ContextEncoder(context_dim, cfg.context_hidden) if cfg.context_hidden > 0 else nn.Identity()
+            ContextEncoder(context_dim, cfg.context_hidden, cfg.context_layers) if cfg.context_hidden > 0
+            else nn.Identity()
         )
 
     def forward(self, x: Tensor, context: Tensor) -> tuple[Tensor, Tensor]:
