@@ -359,6 +359,33 @@ def gemm_to_matmul(src: Path, dst: Path) -> int:
     return rewritten
 
 
+def widen(src: Path, dst: Path) -> int:
+    """The shipped files store weight matrices as float16 read through a Cast to float32: put the float32
+    values back in place of each such pair, so the quantisers see plain float32 initializers."""
+    import onnx
+    from onnx import numpy_helper
+
+    model = onnx.load(str(src))
+    g = model.graph
+    inits = {t.name: t for t in g.initializer}
+    widened: dict[str, Any] = {}
+    nodes = []
+    for node in g.node:
+        source = inits.get(node.input[0]) if node.op_type == "Cast" and node.input else None
+        if source is not None and source.data_type == onnx.TensorProto.FLOAT16:
+            widened[source.name] = numpy_helper.from_array(
+                numpy_helper.to_array(source).astype(np.float32), node.output[0])
+        else:
+            nodes.append(node)
+    kept = [t for t in g.initializer if t.name not in widened]
+    del g.initializer[:]
+    g.initializer.extend([*kept, *widened.values()])
+    del g.node[:]
+    g.node.extend(nodes)
+    onnx.save(model, str(dst))
+    return len(widened)
+
+
 def make_variants(quant_dir: Path) -> dict[str, dict[str, Any]]:
     from onnxruntime.quantization import QuantType, quantize_dynamic
 
@@ -369,7 +396,8 @@ def make_variants(quant_dir: Path) -> dict[str, dict[str, Any]]:
         files: dict[str, Path] = {}
         try:
             for key, name in MODEL_FILES.items():
-                src, dst = MODELS / name, d / name
+                src, dst = d / f".{name}.float32", d / name
+                widen(MODELS / name, src)
                 tmp = d / f".{name}.tmp"
                 if variant == "int8":
                     pre = d / f".{name}.matmul"
@@ -381,6 +409,7 @@ def make_variants(quant_dir: Path) -> dict[str, dict[str, Any]]:
                     from onnxruntime.transformers.float16 import convert_float_to_float16
 
                     onnx.save(convert_float_to_float16(onnx.load(str(src)), keep_io_types=True), str(tmp))
+                src.unlink()
                 os.replace(tmp, dst)
                 files[key] = dst
             out[variant] = {"files": files}

@@ -706,8 +706,10 @@ export function renderMarkdown(s: BenchSummary): string {
 
   L.push('## Quantised variants', '');
   L.push(
-    'Built by bench/native.py into `.cache/bench/quant/` (ignored, not shipped): int8 = onnxruntime.quantization.quantize_dynamic (QInt8 weights) after ' +
-      'rewriting Gemm as MatMul + Add (dynamic quantisation covers MatMul only); fp16 = onnxruntime.transformers.float16 with float32 inputs and outputs kept.',
+    'Built by bench/native.py into `.cache/bench/quant/` (ignored, not shipped) from the shipped models with their float16-stored weights widened back to float32 ' +
+      '(the shipped files already store the weight matrices as float16 and compute in float32; "fp32" below is them): ' +
+      'int8 = onnxruntime.quantization.quantize_dynamic (QInt8 weights) after ' +
+      'rewriting Gemm as MatMul + Add (dynamic quantisation covers MatMul only); fp16 = onnxruntime.transformers.float16 (float16 arithmetic) with float32 inputs and outputs kept.',
     '',
   );
   L.push('| variant | bytes (3 models) | native models median ms | native solve median ms | max abs pose diff vs fp32 (rad) | mean abs (rad) | mean joint diff (mm) | val MPJPE fp32 → variant (mm) |', '|---|---|---|---|---|---|---|---|');

@@ -5,7 +5,11 @@ parity fixture and the asset manifest.
     python -m flag_avatar.onnx_export --random-init --out public/models     # same I/O, untrained
     python -m flag_avatar.onnx_export --manifest-only --out public/models   # after body*.bin changed
 
-Each model is one self-contained file (opset 17, dynamic batch B, float32, default-domain ops only):
+Each model is one self-contained file (opset 17, dynamic batch B, float32 inputs, outputs and arithmetic,
+default-domain ops only). The weight matrices are stored as float16 and cast to float32 by a Cast node,
+which onnxruntime folds when it creates the session: the files are half the size and compute as before.
+The model is rounded to those float16 weights before export, so torch and onnxruntime still agree to
+float32 rounding (`--weights float32` keeps every weight as trained).
   lra.onnx             observation [B,3,9], betas [B,10], hand_visible [B,2] -> mu [B,66], log_sigma [B,66]
   flow_generate.onnx   z [B,66], observation, betas, hand_visible             -> pose [B,66]
   flow_normalize.onnx  pose [B,66], observation, betas, hand_visible          -> z [B,66], logdet [B]
@@ -45,6 +49,8 @@ from .model.temporal import Window, clip_starts, to_current_frame, window_rows
 
 OPSET = 17
 TOLERANCE = 1e-4
+# Smaller tensors (biases, normalisation statistics, norms) stay float32: they are a few KB in all.
+HALF_MIN_VALUES = 1024
 MODEL_VERSION_PREFIX = "flag-1"
 REPO = Path(__file__).resolve().parents[2]
 DEFAULT_OUT = REPO / "public" / "models"
@@ -171,8 +177,46 @@ def _inputs_for(names: list[str], inputs: dict[str, Tensor]) -> tuple[Tensor, ..
 
 
 # -- export ------------------------------------------------------------------------------------------
+def round_weights_to_half(model: nn.Module) -> int:
+    """Rounds every weight matrix (a parameter of two or more dimensions: linear, convolution, attention
+    and embedding weights) of at least HALF_MIN_VALUES values to the nearest float16, in place; returns
+    how many values it rounded. The exported graphs then store them as float16 without loss, and torch
+    computes with exactly the weights onnxruntime will."""
+    rounded = 0
+    with torch.no_grad():
+        for p in model.parameters():
+            if p.dim() >= 2 and p.numel() >= HALF_MIN_VALUES:
+                p.copy_(p.half().float())
+                rounded += p.numel()
+    return rounded
+
+
+def store_half(proto: onnx.ModelProto) -> int:
+    """Stores each float32 initializer of at least HALF_MIN_VALUES values that float16 holds exactly as
+    float16, read through a Cast to float32 under its old name; returns how many it converted. Values
+    float16 cannot hold exactly stay float32, so this never changes what the graph computes."""
+    graph = proto.graph
+    casts = []
+    for i, init in enumerate(graph.initializer):
+        if init.data_type != onnx.TensorProto.FLOAT or int(np.prod(init.dims)) < HALF_MIN_VALUES:
+            continue
+        values = onnx.numpy_helper.to_array(init)
+        half = values.astype(np.float16)
+        if not np.array_equal(half.astype(np.float32), values):
+            continue
+        name = init.name
+        stored = f"{name}.f16"
+        graph.initializer[i].CopyFrom(onnx.numpy_helper.from_array(half, stored))
+        casts.append(onnx.helper.make_node("Cast", [stored], [name], to=onnx.TensorProto.FLOAT))
+    # The casts read only initializers, so they can open the (topologically sorted) node list.
+    nodes = [*casts, *graph.node]
+    del graph.node[:]
+    graph.node.extend(nodes)
+    return len(casts)
+
+
 def _export_one(module: nn.Module, names_in: list[str], names_out: list[str], path: Path,
-                inputs: dict[str, Tensor]) -> None:
+                inputs: dict[str, Tensor], half: bool = False) -> None:
     dynamic = {n: {0: "B"} for n in names_in + names_out}
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
         tmp_path = Path(tmp) / path.name
@@ -186,6 +230,8 @@ def _export_one(module: nn.Module, names_in: list[str], names_out: list[str], pa
             )
         # Embed any external-data side file so each model is one self-contained file.
         proto = onnx.load(str(tmp_path), load_external_data=True)
+        if half:
+            store_half(proto)
         onnx.checker.check_model(proto)
         _check_ops(proto, path.name)
         final_tmp = Path(tmp) / (path.name + ".final")
@@ -220,7 +266,9 @@ def model_inputs(model: FlagModel, batch: int, seed: int,
     return inputs
 
 
-def export_all(model: FlagModel, out: Path) -> dict[str, Path]:
+def export_all(model: FlagModel, out: Path, half: bool = False) -> dict[str, Path]:
+    """Exports every graph of the model into OUT. `half` stores the weights float16 holds exactly as
+    float16 (round the model first with `round_weights_to_half` so that is all of its matrices)."""
     model = model.eval()
     out.mkdir(parents=True, exist_ok=True)
     inputs = model_inputs(model, 2, seed=0)
@@ -228,7 +276,7 @@ def export_all(model: FlagModel, out: Path) -> dict[str, Path]:
     with torch.no_grad():
         for fname, (cls, names_in, names_out) in specs(model).items():
             path = out / fname
-            _export_one(cls(model), names_in, names_out, path, inputs)
+            _export_one(cls(model), names_in, names_out, path, inputs, half)
             paths[fname] = path
     return paths
 
@@ -438,6 +486,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=DEFAULT_OUT)
     ap.add_argument("--fixture", default="onnx-parity.json",
                     help="name of the parity fixture in tests/fixtures ('' to skip)")
+    ap.add_argument("--weights", choices=("float16", "float32"), default="float16",
+                    help="how the ONNX files store the weight matrices (float16: rounded, half the size)")
     ap.add_argument("--no-manifest", action="store_true")
     ap.add_argument("--body-dir", type=Path, default=None,
                     help="folder of the body assets when not OUT (a second model set shares the default's)")
@@ -448,16 +498,18 @@ def main(argv: list[str] | None = None) -> int:
         version = prev.get("model_version", "none")
         print(write_manifest(args.out, version, args.body_dir, prev.get("temporal")))
         return 0
-    if args.checkpoint is not None:
-        model = FlagModel.load(args.checkpoint)
-        version = f"{MODEL_VERSION_PREFIX}-{model.cfg.name}-{model.weights_digest()}"
-    else:
-        model = random_init_model(get_config(args.config), args.seed)
-        version = f"{MODEL_VERSION_PREFIX}-{model.cfg.name}-random-init-{model.weights_digest()}"
+    model = (FlagModel.load(args.checkpoint) if args.checkpoint is not None
+             else random_init_model(get_config(args.config), args.seed))
+    half = args.weights == "float16"
+    if half:
+        round_weights_to_half(model)
+    # The digest is of the weights the files hold (rounded when stored as float16).
+    kind = "" if args.checkpoint is not None else "random-init-"
+    version = f"{MODEL_VERSION_PREFIX}-{model.cfg.name}-{kind}{model.weights_digest()}"
     # Export and verify in a staging folder: the shipped files are replaced only by models that passed.
     args.out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=args.out, prefix=".staging-") as staging:
-        staged = export_all(model, Path(staging))
+        staged = export_all(model, Path(staging), half)
         worst, cases = verify(model, staged)
         paths = {}
         for fname, path in staged.items():

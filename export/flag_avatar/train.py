@@ -51,6 +51,7 @@ from flag_avatar.model.losses import (
     pose_loss,
     rot6d_distance,
     rotation_distance,
+    stationary_penalty,
 )
 from flag_avatar.model.temporal import (
     Window,
@@ -580,6 +581,10 @@ class Trainer:
             terms = decoded_pose_terms(self.fk, batch["betas"], mode, pose, batch["joints"], self.pair_rate)
             parts.update({f"mode_{k}": v for k, v in terms.items()})
             loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints, tc.w_speed)
+            if tc.w_stationary > 0:
+                parts["stationary"] = stationary_penalty(self.model.flow, mode.detach(), ctx,
+                                                         tc.stationary_batch)
+                loss = loss + tc.w_stationary * parts["stationary"]
         return parts, loss
 
     def _lra_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, progress: float,

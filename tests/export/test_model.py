@@ -32,6 +32,7 @@ from flag_avatar.model.losses import (
     pose_loss,
     pose_terms,
     rot6d_distance,
+    stationary_penalty,
 )
 from flag_avatar.model.synthetic import synthetic_arrays
 from flag_avatar.onnx_export import random_init_model
@@ -326,6 +327,33 @@ def test_mode_loss_step_lowers_the_mode_error(model: FlagModel, batch: dict[str,
     before.backward()
     opt.step()
     assert loss() < before
+
+
+def test_stationary_penalty_is_the_pose_density_gradient_at_the_mode(model: FlagModel,
+                                                                    batch: dict[str, torch.Tensor]) -> None:
+    m = copy.deepcopy(model).double().train()
+    ctx = m.context(*(t.double() for t in _cond(batch)))
+    mode = m.flow.inverse(torch.zeros(16, 66, dtype=torch.float64), ctx)[0].detach()
+    # Central differences of the pose log-density at the first frame's mode.
+    eps = 1e-5
+    fd = torch.zeros(66, dtype=torch.float64)
+    with torch.no_grad():
+        for i in range(66):
+            step = torch.zeros(1, 66, dtype=torch.float64)
+            step[0, i] = eps
+            up = m.flow.log_prob(mode[:1] + step, ctx[:1])
+            down = m.flow.log_prob(mode[:1] - step, ctx[:1])
+            fd[i] = float((up - down) / (2 * eps))
+    penalty = stationary_penalty(m.flow, mode, ctx.detach(), frames=1)
+    assert fd.abs().max() > 1e-3  # a random flow's mode is not stationary
+    assert torch.isclose(penalty, fd.square().sum() / 66, rtol=1e-4)
+    # It trains: one step on the penalty alone lowers it.
+    opt = torch.optim.Adam(m.flow.parameters(), lr=1e-3)
+    before = stationary_penalty(m.flow, mode, ctx.detach(), frames=8)
+    opt.zero_grad()
+    before.backward()
+    opt.step()
+    assert stationary_penalty(m.flow, mode, ctx.detach(), frames=8) < before
 
 
 def test_standardisation_includes_the_dequantisation_noise() -> None:

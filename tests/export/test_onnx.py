@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 
@@ -71,6 +72,32 @@ def test_onnxruntime_matches_torch(exported) -> None:
         for k in ref:
             assert got[k].shape[0] == 5
             assert ox.parity_error(got[k], ref[k]) <= 1e-4, (name, k)
+
+
+def test_float16_weights_halve_the_files_and_compute_as_the_rounded_model(exported, tmp_path: Path) -> None:
+    model, paths32, _ = exported
+    rounded = copy.deepcopy(model)
+    assert ox.round_weights_to_half(rounded) > 0
+    same32 = ox.export_all(rounded, tmp_path / "f32")
+    half = ox.export_all(rounded, tmp_path / "f16", half=True)
+    worst, _ = ox.verify(rounded, half)  # raises past 1e-4 against the rounded torch model
+    assert worst <= ox.TOLERANCE
+    hands = [[1.0, 1.0], [0.0, 1.0], [1.0, 0.0], [0.0, 0.0]]
+    inputs = ox.in_distribution(rounded, ox.example_inputs(4, seed=6, hand_visible=hands))
+    for name, path in half.items():
+        proto = onnx.load(str(path))
+        large = [t for t in proto.graph.initializer if int(np.prod(t.dims)) >= ox.HALF_MIN_VALUES]
+        assert large and all(t.data_type == onnx.TensorProto.FLOAT16 for t in large), name
+        # Two bytes saved per stored value (less a few for each Cast node and name).
+        saved = same32[name].stat().st_size - path.stat().st_size
+        assert saved > 1.9 * sum(int(np.prod(t.dims)) for t in large), name
+        # Lossless storage: the same numbers as the float32 export of the same (rounded) weights.
+        got, ref = ox.onnx_outputs(path, inputs), ox.onnx_outputs(same32[name], inputs)
+        for k in ref:
+            assert np.array_equal(got[k], ref[k]), (name, k)
+    # Weights float16 cannot hold exactly are left as they are: the graph never computes differently.
+    proto = onnx.load(str(paths32["flow_generate.onnx"]))
+    assert ox.store_half(proto) == 0
 
 
 def test_fixture_and_manifest(exported, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

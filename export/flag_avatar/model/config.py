@@ -103,6 +103,12 @@ class TrainConfig:
     # Pose loss (flow mode and LRA decoding): local rotations + root-relative joints (m) + w_wrist *
     # head-relative wrists (m). 10 beat 3 on validation for the whole body, not only the wrists.
     w_wrist: float = 10.0
+    # Weight of |grad_x log|det df/dx|| ^ 2 (per dimension) at the mode x = f(z = 0; c), on the first
+    # `stationary_batch` frames of each batch: at the mode the base density's gradient is zero, so this
+    # term alone decides whether the decoded pose is also a stationary point of the pose density, which a
+    # fit in pose space (Eq. 9) starts from. Needs the mode loss (w_mode > 0); 0: off.
+    w_stationary: float = 0.0
+    stationary_batch: int = 64
     w_joints: float = 1.0  # of the root-relative joints (m); rotations are about 3x their size at start
     # Temporal models: weight of the speed (m/s) at which the head-relative joint error changes between
     # consecutive frames (`losses.error_speed`), the jitter the output adds to the motion. Above 0, every

@@ -36,6 +36,17 @@ def flow_nll(flow: ConditionalRealNVP, pose: Tensor, context: Tensor) -> dict[st
     return out
 
 
+def stationary_penalty(flow: ConditionalRealNVP, mode: Tensor, context: Tensor, frames: int) -> Tensor:
+    """Mean |d log|det J(x)| / dx|^2 per dimension at the decoded modes x of the first `frames` rows.
+    log p(x | c) = log N(f(x); 0, I) + log|det J(x)| and the first term's gradient is zero where f(x) = 0,
+    so this is the pose density's gradient at the mode: zero makes the mode a stationary point of it.
+    Differentiable in the flow's weights (double backpropagation)."""
+    x = mode[:frames].detach().requires_grad_(True)
+    _, logdet = flow(x, context[:frames])
+    (grad,) = torch.autograd.grad(logdet.sum(), x, create_graph=True)
+    return grad.square().sum(-1).mean() / POSE_DIM
+
+
 def gaussian_nll(z: Tensor, mu: Tensor, log_sigma: Tensor) -> Tensor:
     """-log N(z; mu, diag(sigma^2)) per sample."""
     return (log_sigma + 0.5 * ((z - mu) * torch.exp(-log_sigma)) ** 2 + 0.5 * LOG_2PI).sum(-1)
