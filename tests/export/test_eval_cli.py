@@ -109,6 +109,11 @@ def workspace(tmp_path_factory):
     return root
 
 
+def _train(root: Path, *extra: str) -> list[str]:
+    """`baselines train` on the workspace's data and body."""
+    return ["train", "--data", str(root / "data"), "--body", str(root / "body.pt"), *extra]
+
+
 def test_baselines_pick_the_regressor_with_the_lowest_validation_error(workspace):
     meta = baselines_store.load(workspace / "baselines.pt").meta["regressor"]
     search = meta["search"]
@@ -123,10 +128,9 @@ def test_keeping_the_regressor_keeps_its_seed_and_weights(workspace, tmp_path):
     before = baselines_store.load(out)
     assert before.meta["regressor"]["seed"] == 0
     # trained with seed 0; the latent MLP is retrained here with another seed
-    rc = baselines_cli.main(["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
-                             "--checkpoint", str(workspace / "flag.pt"), "--out", str(out),
-                             "--keep-regressor", "--max-steps", "5", "--batch", "32", "--seed", "7",
-                             "--augment", "off"])
+    rc = baselines_cli.main(_train(workspace, "--checkpoint", str(workspace / "flag.pt"), "--out", str(out),
+                                   "--keep-regressor", "--max-steps", "5", "--batch", "32", "--seed", "7",
+                                   "--augment", "off"))
     assert rc == 0
     after = baselines_store.load(out)
     assert after.meta["seed"] == 7 and after.meta["regressor"]["seed"] == 0
@@ -136,9 +140,8 @@ def test_keeping_the_regressor_keeps_its_seed_and_weights(workspace, tmp_path):
 
 
 def test_no_latent_trains_the_regressor_only(workspace, tmp_path, capsys):
-    common = ["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
-              "--checkpoint", str(workspace / "flag.pt"), "--max-steps", "5", "--batch", "32",
-              "--augment", "off"]
+    common = _train(workspace, "--checkpoint", str(workspace / "flag.pt"), "--max-steps", "5",
+                    "--batch", "32", "--augment", "off")
     out = tmp_path / "baselines.pt"
     assert baselines_cli.main([*common, "--out", str(out), "--no-latent", "--hidden", "32"]) == 0
     b = baselines_store.load(out)
@@ -149,8 +152,7 @@ def test_no_latent_trains_the_regressor_only(workspace, tmp_path, capsys):
 
 
 def test_baselines_refuse_augmentation_without_a_shape_space(workspace, capsys):
-    rc = baselines_cli.main(["train", "--data", str(workspace / "data"), "--body", str(workspace / "body.pt"),
-                             "--out", str(workspace / "unused.pt"), "--augment", "on"])
+    rc = baselines_cli.main(_train(workspace, "--out", str(workspace / "unused.pt"), "--augment", "on"))
     assert rc == 2 and "--augment off" in capsys.readouterr().err
     assert not (workspace / "unused.pt").exists()
 
