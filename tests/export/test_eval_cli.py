@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 import shutil
 from pathlib import Path
 
@@ -171,6 +172,18 @@ def test_select_scores_candidates_on_validation(workspace, capsys):
         values = [float(v) for v in r.strip(" |").split(" | ")[2:]]
         assert len(values) == 5 and all(0 < v < 1000 for v in values)
     assert out.startswith("val: ") and "ground-truth jitter" in out.splitlines()[0]
+
+
+def test_select_runs_the_pose_space_fit(workspace, capsys):
+    from flag_avatar.evaluate import select
+
+    rc = select.main(["--flag", str(workspace / "flag.pt"), "--pose-fit", "12",
+                      "--data", str(workspace / "data"), "--body", str(workspace / "body.pt")])
+    assert rc == 0
+    lines = capsys.readouterr().out.splitlines()
+    head = lines.index("pose-space fit (Eq. 9) from z = mu_H, 12 frames, full-body MPJPE cm:")
+    start, low, end = (float(v) for v in re.findall(r"(?:start|lowest|end) ([0-9.]+)", lines[head + 1]))
+    assert low <= min(start, end) and 0 < low < 1000
 
 
 def test_select_tries_latent_fit_settings(workspace, capsys):

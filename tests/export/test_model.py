@@ -347,6 +347,15 @@ def test_stationary_penalty_is_the_pose_density_gradient_at_the_mode(model: Flag
     penalty = stationary_penalty(m.flow, mode, ctx.detach(), frames=1)
     assert fd.abs().max() > 1e-3  # a random flow's mode is not stationary
     assert torch.isclose(penalty, fd.square().sum() / 66, rtol=1e-4)
+    # What `evaluate.select --pose-fit` reports: the norm of the same gradient.
+    from flag_avatar.evaluate.select import mode_steepness
+
+    m32 = copy.deepcopy(model).eval()
+    obs, betas, _ = _cond(batch)
+    ctx32 = m32.context(*_cond(batch))
+    mode32 = m32.flow.inverse(torch.zeros(16, 66), ctx32)[0].detach()
+    one = stationary_penalty(m32.flow, mode32, ctx32.detach(), frames=1)
+    assert math.isclose(mode_steepness(m32, obs[:1], betas[:1]), math.sqrt(66 * float(one)), rel_tol=1e-4)
     # It trains: one step on the penalty alone lowers it.
     opt = torch.optim.Adam(m.flow.parameters(), lr=1e-3)
     before = stationary_penalty(m.flow, mode, ctx.detach(), frames=8)

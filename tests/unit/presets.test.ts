@@ -7,7 +7,7 @@ import { FlagAvatar, type SolvedPose } from '../../web/src/index.js';
 import { modelBaseUrl } from './avatar-helpers.js';
 
 const PRESETS: PresetName[] = ['tpose', 'reachUp', 'handsOnHips', 'wave'];
-// Bent forward with the hands at the knees, the shipped model's wrists still land 9.5 and 8.4 cm from their
+// Bent forward with the hands at the knees, the shipped model's wrists land 37.7 and 12.5 cm from their
 // trackers (docs/model-card.md): kept as a known miss, so this test says so when a model fixes it.
 const KNOWN_MISSES: PresetName[] = ['reachDown'];
 const WRIST_TOLERANCE_M = 0.08;

@@ -7,6 +7,9 @@ python -m flag_avatar.evaluate.select --flag export/weights/flag.pt --fit defaul
 
 `--fit` adds, for each per-frame FLAG, the library's latent fit (flag_mu_fit_latent) with the given
 LatentFitConfig fields, streamed over each window's frames in order as the evaluation streams them.
+`--pose-fit N` adds, for each per-frame FLAG, the pose-space fit of the paper's Eq. 9 (the evaluation's
+`optimise.fit` with FitConfig defaults, from the decoded mu_H) on N of the frames: its full-body MPJPE
+at the start, at its lowest iterate and at the end.
 
 Frames are picked as the evaluation picks them (windows of consecutive frames, seed 0), from the
 validation split unless --split says otherwise, so the test split stays unseen until the choice is made.
@@ -24,9 +27,11 @@ from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
 from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.data import load_split, select_frames
-from flag_avatar.evaluate.flag import load_flag
+from flag_avatar.evaluate.flag import full_visibility, load_flag
 from flag_avatar.evaluate.kinematics import load_body
 from flag_avatar.evaluate.metrics import jitter
+from flag_avatar.evaluate.optimise import FitConfig
+from flag_avatar.evaluate.optimise import fit as pose_space_fit
 from flag_avatar.hands.latent_fit import LatentFitConfig
 from flag_avatar.model.config import override_value
 from flag_avatar.model.flag import FlagModel
@@ -44,6 +49,8 @@ def parser() -> argparse.ArgumentParser:
                    help="temporal regressor files (python -m flag_avatar.baselines temporal)")
     p.add_argument("--fit", nargs="*", default=[], metavar="FIELD=VALUE,...",
                    help="latent fit settings to try ('default': LatentFitConfig as shipped)")
+    p.add_argument("--pose-fit", type=int, default=0, metavar="FRAMES",
+                   help="also run the pose-space fit (Eq. 9) on this many of the frames (0: off)")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="val")
     p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
@@ -71,6 +78,17 @@ def fit_config(spec: str) -> LatentFitConfig:
         except ValueError as exc:
             raise SystemExit(f"error: {exc}") from exc
     return replace(cfg, **changes)
+
+
+def mode_steepness(model: FlagModel, obs: torch.Tensor, betas: torch.Tensor) -> float:
+    """Mean norm of the pose log-density's gradient at the decoded mode x = f(0; c), nats per radian: there
+    the base density's gradient vanishes, so it is the log-determinant's, which a pose-space fit follows."""
+    ctx = model.context(obs, betas, full_visibility(len(obs)))
+    with torch.no_grad():
+        mode = model.flow.inverse(ctx.new_zeros(len(obs), model.flow.dim), ctx)[0]
+    x = mode.requires_grad_(True)
+    (grad,) = torch.autograd.grad(model.flow(x, ctx.detach())[1].sum(), x)
+    return float(grad.norm(dim=-1).mean())
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -102,6 +120,9 @@ def main(argv: list[str] | None = None) -> int:
         reg, _ = temporal_store.load(path)
         row(display(path), "temporal regressor", temporal.predict_temporal_regressor(reg, full, split,
                                                                                       selection.indices))
+    fit_frames = split.take(torch.randperm(len(split), generator=torch.Generator().manual_seed(args.seed))
+                            [: args.pose_fit].sort().values.numpy()) if args.pose_fit > 0 else None
+    curves: list[str] = []
     for path in args.flag:
         model = load_flag(path)
         inner = getattr(model, "model", None)
@@ -115,6 +136,20 @@ def main(argv: list[str] | None = None) -> int:
         for spec, cfg in fits:
             pose = hands.fit_latent_stream(model, body, split, cfg)
             row(display(path), f"fit {spec}", methods.Prediction(pose, None, 0.0))
+        if fit_frames is not None:
+            with torch.no_grad():
+                mu, _ = model.lra(fit_frames.obs, fit_frames.betas, full_visibility(len(fit_frames)))
+            curve = pose_space_fit(model, body, fit_frames, "pose", mu, FitConfig())["mpjpe_full_cm"]
+            low = min(range(len(curve)), key=curve.__getitem__)
+            steep = ""
+            if isinstance(inner, FlagModel):
+                grad = mode_steepness(inner, fit_frames.obs, fit_frames.betas)
+                steep = f", |grad log|det J|| at z = 0 {grad:.2f}"
+            curves.append(f"{display(path)}: start {curve[0]:.3f}, lowest {curve[low]:.3f} at iteration "
+                          f"{low}, end {curve[-1]:.3f} after {len(curve) - 1}{steep}")
+    if curves:
+        print(f"\npose-space fit (Eq. 9) from z = mu_H, {len(fit_frames)} frames, full-body MPJPE cm:")
+        print("\n".join(curves))
     return 0
 
 

@@ -31,7 +31,9 @@ class FlowConfig:
     # with the mode loss it lost on validation (see the model card).
     intermediate: tuple[int, ...] = ()
     mask_seed: int = 1234
-    context_hidden: int = 128  # shared condition encoder width; 0 feeds the raw condition to every coupling
+    # Shared condition encoder width (0 feeds the raw condition to every coupling). 128 here, in the
+    # commercial-use and temporal sets; the default set's is 256 (`shipped`).
+    context_hidden: int = 128
     # Its depth: layers cost only hidden^2 weights each, once, where width is paid again in every coupling.
     context_layers: int = 2
     dropout: float = 0.0  # inside the coupling networks
@@ -164,7 +166,9 @@ def _build(cls: type, d: dict[str, Any]) -> Any:
 
 
 def shipped() -> Config:
-    return Config()
+    """The default set. Its condition encoder is 256 wide: over two seeds on validation 5.054 and 5.147 cm
+    full body against 5.058 and 5.166 at 128, upper body 3.44 and 3.51 against 3.59 and 3.55."""
+    return Config(flow=FlowConfig(context_hidden=256))
 
 
 def tiny() -> Config:
@@ -181,12 +185,13 @@ def tiny() -> Config:
 
 def shipped_intermediate() -> Config:
     """Ablation of Table 2: the shipped configuration with intermediate supervision (Eq. 5, Fig. 3b)."""
-    return Config(name="shipped-intermediate", flow=FlowConfig(intermediate=(5,)))
+    return Config(name="shipped-intermediate", flow=FlowConfig(context_hidden=256, intermediate=(5,)))
 
 
 def nll_only() -> Config:
     """The shipped architecture trained as the paper does: flow NLL only, no mode loss, no noise."""
-    return Config(name="nll-only", train=TrainConfig(w_nll=1.0, w_mode=0.0, pose_noise=0.0))
+    return Config(name="nll-only", flow=FlowConfig(context_hidden=256),
+                  train=TrainConfig(w_nll=1.0, w_mode=0.0, pose_noise=0.0))
 
 
 def temporal() -> Config:
