@@ -354,8 +354,10 @@ def test_stationary_penalty_is_the_pose_density_gradient_at_the_mode(model: Flag
     obs, betas, _ = _cond(batch)
     ctx32 = m32.context(*_cond(batch))
     mode32 = m32.flow.inverse(torch.zeros(16, 66), ctx32)[0].detach()
-    one = stationary_penalty(m32.flow, mode32, ctx32.detach(), frames=1)
-    assert math.isclose(mode_steepness(m32, obs[:1], betas[:1]), math.sqrt(66 * float(one)), rel_tol=1e-4)
+    one = float(stationary_penalty(m32.flow, mode32, ctx32.detach(), frames=1).detach())
+    assert math.isclose(mode_steepness(m32, obs[:1], betas[:1]), math.sqrt(66 * one), rel_tol=1e-4)
+    with pytest.raises(ValueError, match="train.w_stationary"):
+        get_config("tiny", ["train.w_stationary=0.01", "train.w_mode=0"])
     # It trains: one step on the penalty alone lowers it.
     opt = torch.optim.Adam(m.flow.parameters(), lr=1e-3)
     before = stationary_penalty(m.flow, mode, ctx.detach(), frames=8)

@@ -140,6 +140,9 @@ class Config:
         if self.train.w_speed > 0 and self.temporal.window <= 1:
             raise ValueError("train.w_speed: the error speed needs consecutive frames, a temporal model "
                              "(temporal.window > 1); a per-frame model takes train.w_speed=0")
+        if self.train.w_stationary > 0 and self.train.w_mode <= 0:
+            raise ValueError("train.w_stationary: the penalty is taken at the decoded mode, which only the "
+                             "mode loss computes (train.w_mode > 0)")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
