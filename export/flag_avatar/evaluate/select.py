@@ -35,6 +35,7 @@ from flag_avatar.evaluate.optimise import fit as pose_space_fit
 from flag_avatar.hands.latent_fit import LatentFitConfig
 from flag_avatar.model.config import override_value
 from flag_avatar.model.flag import FlagModel
+from flag_avatar.model.losses import logdet_gradient
 from flag_avatar.paths import ROOT, display
 
 COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm", "jitter")
@@ -86,9 +87,7 @@ def mode_steepness(model: FlagModel, obs: torch.Tensor, betas: torch.Tensor) -> 
     ctx = model.context(obs, betas, full_visibility(len(obs)))
     with torch.no_grad():
         mode = model.flow.inverse(ctx.new_zeros(len(obs), model.flow.dim), ctx)[0]
-    x = mode.requires_grad_(True)
-    (grad,) = torch.autograd.grad(model.flow(x, ctx.detach())[1].sum(), x)
-    return float(grad.norm(dim=-1).mean())
+    return float(logdet_gradient(model.flow, mode, ctx.detach()).norm(dim=-1).mean())
 
 
 def main(argv: list[str] | None = None) -> int:

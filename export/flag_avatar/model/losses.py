@@ -41,10 +41,17 @@ def stationary_penalty(flow: ConditionalRealNVP, mode: Tensor, context: Tensor, 
     log p(x | c) = log N(f(x); 0, I) + log|det J(x)| and the first term's gradient is zero where f(x) = 0,
     so this is the pose density's gradient at the mode: zero makes the mode a stationary point of it.
     Differentiable in the flow's weights (double backpropagation)."""
-    x = mode[:frames].detach().requires_grad_(True)
-    _, logdet = flow(x, context[:frames])
-    (grad,) = torch.autograd.grad(logdet.sum(), x, create_graph=True)
+    grad = logdet_gradient(flow, mode[:frames], context[:frames], create_graph=True)
     return grad.square().sum(-1).mean() / POSE_DIM
+
+
+def logdet_gradient(flow: ConditionalRealNVP, pose: Tensor, context: Tensor,
+                    create_graph: bool = False) -> Tensor:
+    """d log|det J(x)| / dx at each row's pose x (the pose density's gradient where f(x) = 0)."""
+    x = pose.detach().requires_grad_(True)
+    _, logdet = flow(x, context)
+    (grad,) = torch.autograd.grad(logdet.sum(), x, create_graph=create_graph)
+    return grad
 
 
 def gaussian_nll(z: Tensor, mu: Tensor, log_sigma: Tensor) -> Tensor:
