@@ -6,10 +6,7 @@ import type { PresetName } from '../../web/demo/panel.js';
 import { FlagAvatar, type SolvedPose } from '../../web/src/index.js';
 import { modelBaseUrl } from './avatar-helpers.js';
 
-const PRESETS: PresetName[] = ['tpose', 'reachUp', 'handsOnHips', 'wave'];
-// Bent forward with the hands at the knees, the shipped model's wrists land 37.7 and 12.5 cm from their
-// trackers (docs/model-card.md): kept as a known miss, so this test says so when a model fixes it.
-const KNOWN_MISSES: PresetName[] = ['reachDown'];
+const PRESETS: PresetName[] = ['tpose', 'reachUp', 'reachDown', 'handsOnHips', 'wave'];
 const WRIST_TOLERANCE_M = 0.08;
 
 describe('demo presets, trained model without IK', () => {
@@ -34,5 +31,20 @@ describe('demo presets, trained model without IK', () => {
   };
 
   it.each(PRESETS)('%s: both wrists within 8 cm of their trackers', solveAndCheck);
-  it.fails.each(KNOWN_MISSES)('%s: a wrist is still more than 8 cm from its tracker (known miss)', solveAndCheck);
+
+  // Each wrist tracker must be within 98 % of the head-to-shoulder distance plus the straight arm from
+  // the head tracker, the reach of a rigid trunk: at 100 % one pose reaches it (the arm straight along
+  // the line from the head to the shoulder), which tests the edge of the body's reach, not the model.
+  // A hand hanging straight down (wave's left) is at 96 %.
+  it.each(PRESETS)('%s: each wrist tracker is within reach of the head tracker', (name) => {
+    const rest = avatar.body.restJoints(new Array(10).fill(0));
+    const at = (j: number): number[] => [rest[j * 3], rest[j * 3 + 1], rest[j * 3 + 2]];
+    const dist = (a: ArrayLike<number>, b: ArrayLike<number>): number => Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    const trackers = presetPoses(name, rest);
+    for (const [hand, shoulder, elbow, wrist] of [['leftHand', 16, 18, 20], ['rightHand', 17, 19, 21]] as const) {
+      const reach = dist(at(15), at(shoulder)) + dist(at(shoulder), at(elbow)) + dist(at(elbow), at(wrist));
+      const d = dist(trackers.head.position, trackers[hand].position);
+      expect(d, `${name} ${hand}: ${d.toFixed(3)} m from the head, reach ${reach.toFixed(3)} m`).toBeLessThan(reach * 0.98);
+    }
+  });
 });

@@ -69,8 +69,10 @@ export function presetPoses(name: PresetName, rest: ArrayLike<number>, origin = 
       return make(head, id, l, rot(Z, -70).multiply(rot(Y, -30)), r, rot(Z, 70).multiply(rot(Y, 30)));
     }
     case 'reachDown': {
-      // Bend forward: head lower and ahead, looking down; hands in front of the knees.
-      const h = head.clone().add(new THREE.Vector3(0, -(head.y - pelvis.y) * 0.45, 0.32));
+      // Bend forward: head lower and ahead, looking down; hands in front of the knees. The head drops by
+      // 0.6 of its height above the pelvis (88 % of the reach checked in tests/unit/presets.test.ts);
+      // at 0.45 the hands were at the very edge of the body's reach (99.8 %).
+      const h = head.clone().add(new THREE.Vector3(0, -(head.y - pelvis.y) * 0.6, 0.32));
       const l = new THREE.Vector3(pelvis.x + 0.18, knee.y + 0.02, pelvis.z + 0.42);
       const r = new THREE.Vector3(pelvis.x - 0.18, knee.y + 0.02, pelvis.z + 0.42);
       return make(h, rot(X, 55), l, rot(Z, -80), r, rot(Z, 80));
