@@ -6,13 +6,15 @@ import type * as Ort from 'onnxruntime-web';
 import { FlagAvatar, type SolvedPose, type SolveOptions, type TrackingInput } from '../../web/src/index.js';
 // FK is internal to the library; the profile times it on its own.
 import { forwardKinematics, restJointsFor, type SkeletonData } from '../../web/src/kinematics.js';
+import { loadRuntime } from '../../web/src/models.js';
 import { SETTLE_WINDOW_MS, type SettleWindow, type Summary, summarize, type TimingOptions, timeIt, timeSync } from './stats.js';
 
-// Imported on first use, as the library imports its runtime: a static import would put
-// onnxruntime-web in the page's chunk, which its WASM threads then load (and fail on the DOM code).
+// The build of onnxruntime-web the library runs (in a browser the WASM-only one unless WebGPU is asked
+// for), loaded as the library loads it: the direct sessions must time the same runtime, not the
+// all-in-one default build, and threads set here must reach the same env.
 let ort: typeof Ort;
-async function loadOrt(): Promise<void> {
-  ort ??= (await import('onnxruntime-web')) as typeof Ort;
+async function loadOrt(executionProviders: readonly string[]): Promise<void> {
+  ort ??= await loadRuntime(executionProviders);
 }
 
 export const SAMPLE_KS = [8, 32] as const;
@@ -127,7 +129,7 @@ class DirectModels {
   private constructor(private readonly s: Record<'lra' | 'generate' | 'normalize', Ort.InferenceSession>) {}
 
   static async open(base: string, executionProviders: string[]): Promise<DirectModels> {
-    await loadOrt();
+    await loadOrt(executionProviders);
     const opts: Ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
     const one = async (name: string) => ort.InferenceSession.create(await fetchBytes(joinUrl(base, name)), opts);
     // Sequential, like the library: parallel creation races the one-time wasm initialisation.
@@ -233,7 +235,7 @@ async function profile(m: DirectModels, cfg: WorkloadConfig): Promise<{ ops: Rec
 
 export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> {
   // Read by onnxruntime-web when its wasm first loads: before any session, library or direct.
-  await loadOrt();
+  await loadOrt(cfg.executionProviders);
   ort.env.wasm.numThreads = cfg.numThreads;
   const g = globalThis as { crossOriginIsolated?: boolean; navigator?: { hardwareConcurrency?: number } };
   const inp = cfg.inputs;
@@ -331,7 +333,7 @@ function createBenchAvatar(cfg: Pick<WorkloadConfig, 'modelBaseUrl' | 'numThread
 
 /** Median/p95 of a streamed solve() with a temporal model set (same frames and options as `solve`). */
 export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Summary> {
-  await loadOrt();
+  await loadOrt(cfg.executionProviders);
   ort.env.wasm.numThreads = cfg.numThreads;
   const inp = cfg.inputs;
   const { frames, betasOf } = benchFrames(inp);

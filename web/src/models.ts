@@ -64,7 +64,7 @@ function isNode(): boolean {
  * A dynamic import also puts the runtime in a chunk of its own: its WASM threads load the chunk that
  * holds it, which then is not the app's (or the worker's) entry with its DOM code and message handler.
  */
-async function loadRuntime(executionProviders: readonly string[]): Promise<OrtModule> {
+export async function loadRuntime(executionProviders: readonly string[]): Promise<OrtModule> {
   try {
     if (isNode()) return (await import(/* @vite-ignore */ NODE_ORT)) as OrtModule;
     if (executionProviders.includes('webgpu')) return await import('onnxruntime-web/webgpu');
