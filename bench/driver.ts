@@ -92,12 +92,9 @@ function machine(chromiumVersion: string, python: Record<string, string>, root: 
   };
 }
 
-const WASM_ONLY_MODE = 'ort-wasm'; // bench/vite.config.ts
-
 async function buildPages(ctx: Ctx, quantDir: string): Promise<string> {
   const outDir = join(ctx.cache, 'web');
   await build({ configFile: join(ctx.root, 'bench', 'vite.config.ts'), logLevel: 'warn' });
-  await build({ configFile: join(ctx.root, 'bench', 'vite.config.ts'), mode: WASM_ONLY_MODE, logLevel: 'warn' });
   // The int8 variant rides along for the direct-session profile; it is never shipped.
   const int8 = join(quantDir, 'int8');
   if (existsSync(join(int8, 'lra.onnx'))) {
@@ -112,15 +109,6 @@ async function startPreview(ctx: Ctx, mode?: string): Promise<{ server: PreviewS
   const address = server.httpServer.address();
   if (!address || typeof address === 'string') throw new BenchError('vite preview did not bind a port');
   return { server, url: `http://127.0.0.1:${address.port}/` };
-}
-
-/** The .wasm files a built page ships (onnxruntime-web's runtime), name -> bytes. */
-function wasmFileBytes(outDir: string): Record<string, number> {
-  const dir = join(outDir, 'assets');
-  const out: Record<string, number> = {};
-  if (!existsSync(dir)) return out;
-  for (const f of readdirSync(dir)) if (f.endsWith('.wasm')) out[f] = statSync(join(dir, f)).size;
-  return out;
 }
 
 /** Opens the bench page in a fresh context, runs `run` on it within `timeoutMs`, closes the context. */
@@ -408,7 +396,6 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
     log('building the bench page ...');
     await buildPages(ctx, quantDir);
     const { server, url } = await startPreview(ctx);
-    const wasmOnly = await startPreview(ctx, WASM_ONLY_MODE);
     // launchChromium() (the e2e launcher) reads it.
     process.env.CHROMIUM_PATH = chromium;
     const browser = await launchChromium();
@@ -427,8 +414,6 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
     let chromium1t: WorkloadResult | Unavailable, chromiumMt: WorkloadResult | Unavailable, cold: ColdRaw;
     let chromiumSoakResult: SoakResult | Unavailable;
     let hardware: WorkloadResult | Unavailable;
-    let wasmOnlyBuild: RawResults['ortBuilds']['wasmOnly'] = { run: unavailable('not run'), wasmBytes: {} };
-    let defaultBuildWasmBytes: Record<string, number> = {};
     let software: (WorkloadResult | Unavailable) & { adapter?: string };
     try {
       const variantBaseUrl = existsSync(join(ctx.cache, 'web', 'variants', 'int8', 'lra.onnx')) ? `${url}variants/int8/` : undefined;
@@ -436,10 +421,6 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
       const temporalModelBaseUrl = temporalSet ? `${url}models/temporal/` : undefined;
       chromium1t = await attempt('chromium-wasm-1t', 'WASM 1 thread', { ...base, numThreads: 1, executionProviders: ['wasm'], variantBaseUrl, temporalModelBaseUrl });
       chromiumMt = await attempt('chromium-wasm-mt', `WASM ${mtThreads} threads`, { ...base, numThreads: mtThreads, executionProviders: ['wasm'] });
-      // Same run on a page bundling onnxruntime-web/wasm instead of the default (WebGPU-capable) bundle.
-      const wasmOnlyRun = await attempt('chromium-wasm-1t-ort-wasm-build', 'WASM 1 thread, onnxruntime-web/wasm build', { ...base, modelBaseUrl: `${wasmOnly.url}models/`, numThreads: 1, executionProviders: ['wasm'] });
-      wasmOnlyBuild = { run: wasmOnlyRun, wasmBytes: wasmFileBytes(join(ctx.cache, 'web-ort-wasm')) };
-      defaultBuildWasmBytes = wasmFileBytes(join(ctx.cache, 'web'));
       const probe = await probeGpu(browser, url);
       hardware = probe.available
         ? await attempt('chromium-webgpu', 'WebGPU', { ...base, numThreads: 1, executionProviders: ['webgpu'] })
@@ -474,7 +455,6 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
       }
     }
     await server.close();
-    await wasmOnly.server.close();
 
     // 4. Report.
     const manifest = JSON.parse(readFileSync(join(models, 'manifest.json'), 'utf8')) as { model_version: string; body_version: string };
@@ -497,7 +477,6 @@ export async function main({ root, argv, python, chromium }: MainOptions): Promi
       chromiumMt,
       mtThreads,
       webgpu: { hardware, software },
-      ortBuilds: { defaultWasmBytes: defaultBuildWasmBytes, wasmOnly: wasmOnlyBuild },
       cold,
       soak: { node: nodeSoakResult, chromium: chromiumSoakResult },
     };

@@ -10,32 +10,25 @@ const isolationHeaders = {
   'Cross-Origin-Embedder-Policy': 'require-corp',
 };
 
-/** Mode 'ort-wasm': the same pages with onnxruntime-web's WASM-only build, for comparison with the default bundle. */
-export const WASM_ONLY_MODE = 'ort-wasm';
-
-export default defineConfig(({ mode }) => {
-  const wasmOnly = mode === WASM_ONLY_MODE;
-  return {
-    root: here,
-    publicDir: resolve(repo, 'public'),
-    logLevel: 'warn',
-    server: { headers: isolationHeaders, host: '127.0.0.1' },
-    preview: { headers: isolationHeaders, host: '127.0.0.1' },
-    optimizeDeps: { exclude: ['onnxruntime-web', 'onnxruntime-web/wasm', 'onnxruntime-web/webgpu'] },
-    resolve: wasmOnly ? { alias: [{ find: /^onnxruntime-web$/, replacement: 'onnxruntime-web/wasm' }] } : {},
-    worker: { format: 'es' },
-    build: {
-      outDir: resolve(repo, wasmOnly ? '.cache/bench/web-ort-wasm' : '.cache/bench/web'),
-      emptyOutDir: true,
-      target: 'es2022',
-      // onnxruntime-web's WASM threads re-import the chunk holding it inside each worker; the modulepreload
-      // polyfill (which touches `document`) must not land in that chunk or the threads never start.
-      modulePreload: { polyfill: false },
-      rollupOptions: {
-        input: { index: resolve(here, 'index.html') },
-        // The onnxruntime-web bundle is large; the per-plugin timing notice is noise here.
-        checks: { bundlerTimings: false },
-      },
+export default defineConfig({
+  root: here,
+  publicDir: resolve(repo, 'public'),
+  logLevel: 'warn',
+  server: { headers: isolationHeaders, host: '127.0.0.1' },
+  preview: { headers: isolationHeaders, host: '127.0.0.1' },
+  optimizeDeps: { exclude: ['onnxruntime-web', 'onnxruntime-web/wasm', 'onnxruntime-web/webgpu'] },
+  worker: { format: 'es' },
+  build: {
+    outDir: resolve(repo, '.cache/bench/web'),
+    emptyOutDir: true,
+    target: 'es2022',
+    // onnxruntime-web's WASM threads re-import the chunk holding it inside each worker; the modulepreload
+    // polyfill (which touches `document`) must not land in that chunk or the threads never start.
+    modulePreload: { polyfill: false },
+    rollupOptions: {
+      input: { index: resolve(here, 'index.html') },
+      // The onnxruntime-web bundle is large; the per-plugin timing notice is noise here.
+      checks: { bundlerTimings: false },
     },
-  };
+  },
 });

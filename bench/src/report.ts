@@ -103,7 +103,6 @@ export interface RawResults {
   readonly cold: ColdRaw;
   readonly soak: { readonly node: SoakResult | Unavailable; readonly chromium: SoakResult | Unavailable };
   /** onnxruntime-web's default bundle (what the library imports) vs its WASM-only build, same workload. */
-  readonly ortBuilds: { defaultWasmBytes: Record<string, number>; wasmOnly: { run: WorkloadResult | Unavailable; wasmBytes: Record<string, number> } };
 }
 
 const r3 = (x: number): number => Math.round(x * 1000) / 1000;
@@ -341,7 +340,6 @@ export function buildSummary(raw: RawResults) {
         },
     quantized: raw.native.quantized ?? {},
     quantized_wasm: quantWasm(raw),
-    onnxruntime_web_builds: ortBuilds(raw),
     targets,
   };
 }
@@ -414,31 +412,6 @@ function coldLoad(cold: Exclude<ColdRaw, Unavailable>) {
     wasm_files_in_build: cold.wasmFiles,
     worker_off: { empty_cache: group('empty', false), warm_cache: group('warm', false) },
     worker_on: { empty_cache: group('empty', true), warm_cache: group('warm', true) },
-  };
-}
-
-function ortBuilds(raw: RawResults) {
-  const sum = (b: Record<string, number>) => Object.values(b).reduce((a, x) => a + x, 0);
-  const entry = (w: WorkloadResult | Unavailable, bytes: Record<string, number>, importName: string) =>
-    isUnavailable(w)
-      ? { import: importName, wasm_files: bytes, wasm_bytes: sum(bytes), ...w }
-      : {
-          import: importName,
-          wasm_files: bytes,
-          wasm_bytes: sum(bytes),
-          solve_ms_median: r3(w.solve.median),
-          solve_ms_min: r3(w.solve.min),
-          models_ms_median: r3(w.profile.models.median),
-          lra_ms_median: r3(w.profile.lra.median),
-          generate_ms_median: r3(w.profile.generate.median),
-          normalize_ms_median: r3(w.profile.normalize.median),
-          settle_medians_ms: w.settle.map((x) => r3(x.medianMs)),
-          settle_steady_after_ms: steadyAfter(w.settle, w.solve.median),
-        };
-  return {
-    what: 'chromium, WASM 1 thread, same workload; only the onnxruntime-web bundle the page imports differs',
-    default: entry(raw.chromium1t, raw.ortBuilds.defaultWasmBytes, "onnxruntime-web (default bundle, with the WebGPU-capable JSEP runtime; what the library imports)"),
-    wasm_only: entry(raw.ortBuilds.wasmOnly.run, raw.ortBuilds.wasmOnly.wasmBytes, 'onnxruntime-web/wasm (WASM-only build)'),
   };
 }
 
@@ -627,10 +600,6 @@ export function renderMarkdown(s: BenchSummary): string {
     const steady = st.steady_after_ms === null ? 'not within the trace' : `${(st.steady_after_ms / 1000).toFixed(0)} s`;
     L.push(`| ${name} | ${steady} | ${st.medians_ms.map((x) => fmt(x, 1)).join(', ')} |`);
   }
-  const wo = (s.onnxruntime_web_builds as unknown as { wasm_only: { settle_steady_after_ms?: number | null; settle_medians_ms?: number[] } }).wasm_only;
-  if (wo.settle_medians_ms) {
-    L.push(`| chromium-wasm-1t, onnxruntime-web/wasm build | ${wo.settle_steady_after_ms == null ? 'not within the trace' : `${(wo.settle_steady_after_ms / 1000).toFixed(0)} s`} | ${wo.settle_medians_ms.map((x) => fmt(x, 1)).join(', ')} |`);
-  }
   L.push('');
 
   L.push('## Skinning', '');
@@ -682,7 +651,6 @@ export function renderMarkdown(s: BenchSummary): string {
   }
   L.push('');
 
-  const ob = s.onnxruntime_web_builds as unknown as Record<'default' | 'wasm_only', { import: string; wasm_bytes: number; available?: false; reason?: string; solve_ms_median?: number; solve_ms_min?: number; models_ms_median?: number; lra_ms_median?: number; generate_ms_median?: number }>;
   const cn = s.cold_load_node as { available?: false; first_solve_at_ms?: number; create_ms?: number; first_solve_ms?: number };
   if (cn.available !== false) {
     L.push(
@@ -691,18 +659,6 @@ export function renderMarkdown(s: BenchSummary): string {
       '',
     );
   }
-  L.push('## onnxruntime-web bundle', '');
-  L.push(`${s.onnxruntime_web_builds.what}.`, '');
-  L.push('| bundle | .wasm bytes | solve median ms | best ms | models median ms | LRA | flow generate |', '|---|---|---|---|---|---|---|');
-  for (const key of ['default', 'wasm_only'] as const) {
-    const b = ob[key];
-    L.push(
-      b.available === false
-        ? `| ${b.import} | ${b.wasm_bytes.toLocaleString('en-US')} | not available: ${b.reason} | | | | |`
-        : `| ${b.import} | ${b.wasm_bytes.toLocaleString('en-US')} | ${fmt(b.solve_ms_median, 3)} | ${fmt(b.solve_ms_min, 3)} | ${fmt(b.models_ms_median, 3)} | ${fmt(b.lra_ms_median, 3)} | ${fmt(b.generate_ms_median, 3)} |`,
-    );
-  }
-  L.push('');
 
   L.push('## Quantised variants', '');
   L.push(

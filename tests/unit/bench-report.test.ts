@@ -70,7 +70,6 @@ function raw(over: Partial<RawResults> = {}): RawResults {
       ],
     },
     soak: { node: soakResult(), chromium: { available: false, reason: 'page crashed' } },
-    ortBuilds: { defaultWasmBytes: { 'ort.jsep.wasm': 30_000_000 }, wasmOnly: { run: workload(1.8, null), wasmBytes: { 'ort.wasm': 15_000_000 } } },
     ...over,
   };
 }
@@ -177,6 +176,5 @@ describe('bench report', () => {
     const quiet = renderMarkdown(buildSummary(raw({ loadavg: { start: [0.5, 0.5, 0.5], end: [1, 1, 1], samples: [], steps: {} } })));
     expect(quiet).not.toContain('competed for the CPU');
     expect(md).toContain('| 1-min load as each step started | native 1.50 |');
-    expect(md).toContain('| onnxruntime-web/wasm (WASM-only build) | 15,000,000 | 1.800 |');
   });
 });
