@@ -104,8 +104,8 @@ async function buildPages(ctx: Ctx, quantDir: string): Promise<string> {
   return outDir;
 }
 
-async function startPreview(ctx: Ctx, mode?: string): Promise<{ server: PreviewServer; url: string }> {
-  const server = await preview({ configFile: join(ctx.root, 'bench', 'vite.config.ts'), mode, preview: { port: 0, host: '127.0.0.1' }, logLevel: 'warn' });
+async function startPreview(ctx: Ctx): Promise<{ server: PreviewServer; url: string }> {
+  const server = await preview({ configFile: join(ctx.root, 'bench', 'vite.config.ts'), preview: { port: 0, host: '127.0.0.1' }, logLevel: 'warn' });
   const address = server.httpServer.address();
   if (!address || typeof address === 'string') throw new BenchError('vite preview did not bind a port');
   return { server, url: `http://127.0.0.1:${address.port}/` };
