@@ -102,7 +102,6 @@ export interface RawResults {
   readonly webgpu: { readonly hardware: Unavailable | WorkloadResult; readonly software: (Unavailable | WorkloadResult) & { adapter?: string } };
   readonly cold: ColdRaw;
   readonly soak: { readonly node: SoakResult | Unavailable; readonly chromium: SoakResult | Unavailable };
-  /** onnxruntime-web's default bundle (what the library imports) vs its WASM-only build, same workload. */
 }
 
 const r3 = (x: number): number => Math.round(x * 1000) / 1000;

@@ -351,8 +351,8 @@ def test_stationary_penalty_is_the_pose_density_gradient_at_the_mode(model: Flag
     from flag_avatar.evaluate.select import mode_steepness
 
     m32 = copy.deepcopy(model).eval()
-    obs, betas, _ = _cond(batch)
-    ctx32 = m32.context(*_cond(batch))
+    obs, betas, vis = _cond(batch)
+    ctx32 = m32.context(obs, betas, vis)
     mode32 = m32.flow.inverse(torch.zeros(16, 66), ctx32)[0].detach()
     one = float(stationary_penalty(m32.flow, mode32, ctx32.detach(), frames=1).detach())
     assert math.isclose(mode_steepness(m32, obs[:1], betas[:1]), math.sqrt(66 * one), rel_tol=1e-4)

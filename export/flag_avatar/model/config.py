@@ -7,7 +7,7 @@ suite trains on synthetic data in seconds.
 from __future__ import annotations
 
 import ast
-from dataclasses import asdict, dataclass, field, fields, is_dataclass
+from dataclasses import asdict, dataclass, field, fields, is_dataclass, replace
 from typing import Any
 
 NUM_JOINTS = 22
@@ -188,13 +188,14 @@ def tiny() -> Config:
 
 def shipped_intermediate() -> Config:
     """Ablation of Table 2: the shipped configuration with intermediate supervision (Eq. 5, Fig. 3b)."""
-    return Config(name="shipped-intermediate", flow=FlowConfig(context_hidden=256, intermediate=(5,)))
+    base = shipped()
+    return replace(base, name="shipped-intermediate", flow=replace(base.flow, intermediate=(5,)))
 
 
 def nll_only() -> Config:
     """The shipped architecture trained as the paper does: flow NLL only, no mode loss, no noise."""
-    return Config(name="nll-only", flow=FlowConfig(context_hidden=256),
-                  train=TrainConfig(w_nll=1.0, w_mode=0.0, pose_noise=0.0))
+    base = shipped()
+    return replace(base, name="nll-only", train=replace(base.train, w_nll=1.0, w_mode=0.0, pose_noise=0.0))
 
 
 def temporal() -> Config:
