@@ -11,7 +11,7 @@ import { SETTLE_WINDOW_MS, type SettleWindow, type Summary, summarize, type Timi
 
 // The build of onnxruntime-web the library runs (in a browser the WASM-only one unless WebGPU is asked
 // for), loaded as the library loads it: the direct sessions must time the same runtime, not the
-// all-in-one default build, and threads set here must reach the same env.
+// all-in-one default build, and they share the thread count the avatar's create() set on its env.
 let ort: typeof Ort;
 async function loadOrt(executionProviders: readonly string[]): Promise<void> {
   ort ??= await loadRuntime(executionProviders);
@@ -234,9 +234,6 @@ async function profile(m: DirectModels, cfg: WorkloadConfig): Promise<{ ops: Rec
 }
 
 export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> {
-  // Read by onnxruntime-web when its wasm first loads: before any session, library or direct.
-  await loadOrt(cfg.executionProviders);
-  ort.env.wasm.numThreads = cfg.numThreads;
   const g = globalThis as { crossOriginIsolated?: boolean; navigator?: { hardwareConcurrency?: number } };
   const inp = cfg.inputs;
   const { frames, betasOf } = benchFrames(inp);
@@ -276,6 +273,8 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
     }, { warmup: Math.max(2, Math.floor(cfg.warmup / 5)), warmupMs: cfg.warmupMs, iterations: cfg.sampleIterations });
   }
   const skinning = await skinningBench(avatar, frames, betasOf(0), t);
+  // What the runtime runs with (1 where the page is not cross-origin isolated), not what was asked.
+  const numThreads = avatar.numThreads;
   await avatar.dispose();
   const temporalSolve = cfg.temporalModelBaseUrl ? await runTemporalSolve({ ...cfg, modelBaseUrl: cfg.temporalModelBaseUrl }) : undefined;
 
@@ -292,7 +291,7 @@ export async function runWorkload(cfg: WorkloadConfig): Promise<WorkloadResult> 
   return {
     runtime: {
       ortVersion: ort.env.versions.web ?? ort.env.versions.common ?? 'unknown',
-      numThreads: cfg.numThreads,
+      numThreads,
       executionProviders: cfg.executionProviders,
       crossOriginIsolated: typeof g.crossOriginIsolated === 'boolean' ? g.crossOriginIsolated : null,
       hardwareConcurrency: g.navigator?.hardwareConcurrency ?? null,
@@ -333,8 +332,6 @@ function createBenchAvatar(cfg: Pick<WorkloadConfig, 'modelBaseUrl' | 'numThread
 
 /** Median/p95 of a streamed solve() with a temporal model set (same frames and options as `solve`). */
 export async function runTemporalSolve(cfg: TemporalWorkloadConfig): Promise<Summary> {
-  await loadOrt(cfg.executionProviders);
-  ort.env.wasm.numThreads = cfg.numThreads;
   const inp = cfg.inputs;
   const { frames, betasOf } = benchFrames(inp);
   const avatar = await createBenchAvatar(cfg);
