@@ -9,23 +9,27 @@ import { modelBaseUrl } from './avatar-helpers.js';
 const PRESETS: PresetName[] = ['tpose', 'reachUp', 'reachDown', 'handsOnHips', 'wave'];
 const WRIST_TOLERANCE_M = 0.08;
 
+const jointAt = (joints: ArrayLike<number>, j: number): number[] => [joints[j * 3], joints[j * 3 + 1], joints[j * 3 + 2]];
+const dist = (a: ArrayLike<number>, b: ArrayLike<number>): number => Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+
 describe('demo presets, trained model without IK', () => {
   let avatar: FlagAvatar;
+  let rest: ArrayLike<number>;
   beforeAll(async () => {
     avatar = await FlagAvatar.create({ modelBaseUrl });
+    rest = avatar.body.restJoints(new Array(10).fill(0));
   });
   afterAll(async () => {
     await avatar?.dispose();
   });
 
   const solveAndCheck = async (name: PresetName): Promise<void> => {
-    const trackers = presetPoses(name, avatar.body.restJoints(new Array(10).fill(0)));
+    const trackers = presetPoses(name, rest);
     const r = await avatar.solve(trackers);
     expect(r.status).toBe('ok');
     const pose = r as SolvedPose;
     for (const [hand, joint] of [['leftHand', 20], ['rightHand', 21]] as const) {
-      const p = trackers[hand].position;
-      const miss = Math.hypot(pose.joints[joint * 3] - p[0], pose.joints[joint * 3 + 1] - p[1], pose.joints[joint * 3 + 2] - p[2]);
+      const miss = dist(jointAt(pose.joints, joint), trackers[hand].position);
       expect(miss, `${name} ${hand} misses its tracker by ${(miss * 100).toFixed(1)} cm`).toBeLessThan(WRIST_TOLERANCE_M);
     }
   };
@@ -37,9 +41,7 @@ describe('demo presets, trained model without IK', () => {
   // the line from the head to the shoulder), which tests the edge of the body's reach, not the model.
   // A hand hanging straight down (wave's left) is at 96 %.
   it.each(PRESETS)('%s: each wrist tracker is within reach of the head tracker', (name) => {
-    const rest = avatar.body.restJoints(new Array(10).fill(0));
-    const at = (j: number): number[] => [rest[j * 3], rest[j * 3 + 1], rest[j * 3 + 2]];
-    const dist = (a: ArrayLike<number>, b: ArrayLike<number>): number => Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    const at = (j: number): number[] => jointAt(rest, j);
     const trackers = presetPoses(name, rest);
     for (const [hand, shoulder, elbow, wrist] of [['leftHand', 16, 18, 20], ['rightHand', 17, 19, 21]] as const) {
       const reach = dist(at(15), at(shoulder)) + dist(at(shoulder), at(elbow)) + dist(at(elbow), at(wrist));
