@@ -4,6 +4,7 @@ import { afterAll, beforeAll, describe, expect, it } from 'vitest';
 import { FlagAvatar, type SolvedPose, type TrackingInput } from '../../web/src/index.js';
 import { FlagInputError } from '../../web/src/errors.js';
 import { modelBaseUrl, ok, standing } from './avatar-helpers.js';
+import { distance, jointAt } from './points.js';
 
 /** The same input two metres away. */
 function turnAway(input: TrackingInput): TrackingInput {
@@ -13,8 +14,6 @@ function turnAway(input: TrackingInput): TrackingInput {
   };
   return { head: move(input.head), leftHand: move(input.leftHand), rightHand: move(input.rightHand) };
 }
-
-const wrist = (r: SolvedPose, j: number): number[] => Array.from(r.joints.subarray(j * 3, j * 3 + 3));
 
 describe('solve() fit, smoothing and sample continuity', () => {
   let avatar: FlagAvatar;
@@ -29,7 +28,7 @@ describe('solve() fit, smoothing and sample continuity', () => {
     const none = ok(await avatar.solve(standing, { fit: 'none' }));
     expect(none.fit).toMatchObject({ mode: 'none', latent: false, ik: false, smoothed: false });
     const lp = standing.leftHand as { position: number[] };
-    const d = Math.hypot(...wrist(none, 20).map((v, k) => v - lp.position[k]));
+    const d = distance(jointAt(none.joints, 20), lp.position);
     expect(none.fit.wristDistance.left).toBeCloseTo(d, 6);
     const ik = ok(await avatar.solve(standing, { fit: 'ik' }));
     expect(ik.fit.ik).toBe(true);

@@ -7,6 +7,7 @@ import { forwardKinematics, NUM_JOINTS, POSE_DIM, restJointsFor } from '../../we
 import { quatConjugate, quatMultiply, quatTwistAngle } from '../../web/src/math/quat.js';
 import { matrixToQuaternion } from '../../web/src/math/rotations.js';
 import { modelsDir } from './avatar-helpers.js';
+import { distance as dist, jointAt as P } from './points.js';
 
 const body = FlagBody.fromBytes(new Uint8Array(readFileSync(resolve(modelsDir, 'body-web.bin'))), 'body-web.bin', 'web');
 const skeleton = body.skeleton;
@@ -40,8 +41,6 @@ function refresh(b: ArmIkBody): void {
   for (let k = 0; k < NUM_JOINTS; k++) matrixToQuaternion(r, k * 9, b.quaternions, k * 4);
 }
 
-const P = (a: ArrayLike<number>, j: number): number[] => [a[j * 3], a[j * 3 + 1], a[j * 3 + 2]];
-const dist = (p: number[], q: number[]): number => Math.hypot(p[0] - q[0], p[1] - q[1], p[2] - q[2]);
 /** Angle between two unit quaternions, radians. */
 function quatAngle(a: ArrayLike<number>, b: ArrayLike<number>): number {
   const d = Math.abs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3]);

@@ -5,12 +5,10 @@ import { presetPoses } from '../../web/demo/presets.js';
 import type { PresetName } from '../../web/demo/panel.js';
 import { FlagAvatar, type SolvedPose } from '../../web/src/index.js';
 import { modelBaseUrl } from './avatar-helpers.js';
+import { distance as dist, jointAt } from './points.js';
 
 const PRESETS: PresetName[] = ['tpose', 'reachUp', 'reachDown', 'handsOnHips', 'wave'];
 const WRIST_TOLERANCE_M = 0.08;
-
-const jointAt = (joints: ArrayLike<number>, j: number): number[] => [joints[j * 3], joints[j * 3 + 1], joints[j * 3 + 2]];
-const dist = (a: ArrayLike<number>, b: ArrayLike<number>): number => Math.hypot(a[0] - b[0], a[1] - b[1], a[2] - b[2]);
 
 describe('demo presets, trained model without IK', () => {
   let avatar: FlagAvatar;
