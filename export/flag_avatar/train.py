@@ -14,7 +14,8 @@ Stages (run in this order by `--stage all`; `--stage visibility` runs both fine-
 OUT holds `checkpoint.pt` (atomic, every ckpt_every steps and at stage ends; `--resume` continues from
 it and reproduces an uninterrupted run: every step's randomness is seeded by (seed, stage, step)),
 `<stage>.pt` after each stage, `model.pt` (weights + config only) at the end, `log.csv`
-(wall_s, stage, step, split, metric, value) and `loss.png`.
+(wall_s, stage, step, split, metric, value) and `loss.png`. `--from-flow RUN/flow.pt` starts a fresh OUT
+from another run's flow stage, to study the LRA (its seed, its settings) on one flow.
 """
 
 from __future__ import annotations
@@ -76,6 +77,12 @@ DIVERGE_MARGIN = 1.0
 CALM_MARGIN = 0.25
 MAX_ROLLBACKS = 3
 CSV_HEADER = ["wall_s", "stage", "step", "split", "metric", "value"]
+# Training fields that only the stages after the flow read: a run started from another run's flow stage
+# (--from-flow) may change these; a change to any other field would misstate how its flow was trained.
+AFTER_FLOW_FIELDS = frozenset({
+    "lra_steps", "vis_flow_steps", "vis_lra_steps", "lra_lr", "finetune_lr_scale", "curriculum_ramp",
+    "hand_drop_p", "w_mjp", "w_rec", "w_lra_nll", "w_lra_mu", "w_lra_pose", "lra_latent_trains_mu",
+})
 
 
 class TrainError(RuntimeError):
@@ -330,6 +337,33 @@ class Trainer:
             self.model.load_state_dict(ck["model"])
             self.done = list(ck["done"])
             self.wall = float(ck.get("wall_s", 0.0))
+
+    def adopt_flow(self, path: Path) -> None:
+        """Start from another run's finished flow stage (its `flow.pt`): its flow, condition statistics and
+        flow log rows; this run's seed and configuration then train the LRA from this run's own start."""
+        if not path.exists():
+            raise TrainError(f"--from-flow: {path} does not exist")
+        src = torch.load(path, map_location=self.device, weights_only=False)
+        stages = list(src.get("training", {}).get("stage_steps", {})) if isinstance(src, dict) else []
+        if stages != ["flow"]:
+            raise TrainError(f"--from-flow: {path} is not a flow stage file (its training covers "
+                             f"{', '.join(stages) or 'nothing'}); pass a run's flow.pt")
+        theirs, ours = Config.from_dict(src["config"]).to_dict(), self.cfg.to_dict()
+        differ = [f"{sec}.{k}" for sec in ("flow", "temporal", "train") for k in ours[sec]
+                  if ours[sec][k] != theirs[sec][k] and not (sec == "train" and k in AFTER_FLOW_FIELDS)]
+        if differ:
+            raise TrainError(f"--from-flow: {path} was trained with other {', '.join(differ)}; only the "
+                             "LRA and fine-tune settings may differ")
+        state = self.model.state_dict()
+        state.update({k: v for k, v in src["model"].items() if not k.startswith("lra.")})
+        self.model.load_state_dict(state)
+        self.done, self.stage, self.step = ["flow"], "flow", stage_steps(self.cfg, "flow")
+        self.wall = float(src["training"]["seconds"])
+        log = path.parent / "log.csv"
+        if log.exists():
+            with log.open() as f:
+                self._write_rows([r for r in list(csv.reader(f))[1:] if r[1] == "flow"], mode="w")
+        self.save()
 
     def _truncate_log(self) -> None:
         """Drop log rows written after the checkpoint, so a resumed run's log equals an uninterrupted one."""
@@ -726,6 +760,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--device", choices=("cpu", "cuda"), default="cpu")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--resume", action="store_true", help="continue from OUT/checkpoint.pt")
+    ap.add_argument("--from-flow", type=Path, default=None, metavar="FLOW_PT",
+                    help="start a fresh OUT from another run's flow stage (its flow.pt) and train the stages "
+                         "after it; the configuration may differ in the LRA and fine-tune settings only")
     ap.add_argument("--fk", choices=("body", "simple", "none"), default="body",
                     help="kinematics for joint-space losses and MPJPE: shipped body, stick figure, none")
     ap.add_argument("--stop-after", type=int, default=None, help="checkpoint and exit after this many steps")
@@ -759,9 +796,16 @@ def main(argv: list[str] | None = None) -> int:
         fk = SimpleSkeleton()  # a stick figure: the body-based augmentation would not match its data
     if augment is None and not args.quiet:
         print("note: training without augmentation", file=sys.stderr)
+    if args.from_flow is not None and (args.resume or args.stage == "flow"):
+        clash = "--resume (resume such a run without --from-flow)" if args.resume else "--stage flow"
+        raise TrainError(f"--from-flow starts the stages after the flow in a fresh OUT: not with {clash}")
     args.out.mkdir(parents=True, exist_ok=True)
     trainer = Trainer(cfg, data, args.out, args.seed, device, fk, augment, quiet=args.quiet)
-    if args.resume:
+    if args.from_flow is not None:
+        if (args.out / "checkpoint.pt").exists():
+            raise TrainError(f"{args.out}/checkpoint.pt exists: --from-flow needs a fresh --out")
+        trainer.adopt_flow(args.from_flow)
+    elif args.resume:
         trainer.resume()
     elif (args.out / "checkpoint.pt").exists() and args.stage in ("flow", "all"):
         raise TrainError(f"{args.out}/checkpoint.pt exists: pass --resume, or use a fresh --out")

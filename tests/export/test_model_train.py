@@ -86,6 +86,51 @@ def test_stages_can_run_one_by_one(dataset: Path, tmp_path: Path) -> None:
     assert (out / "model.pt").exists()
 
 
+def test_a_run_from_another_runs_flow_equals_the_straight_run(dataset: Path, straight: Path,
+                                                              tmp_path: Path) -> None:
+    out = tmp_path / "forked"
+    assert _run(dataset, out, "--from-flow", str(straight / "flow.pt")) == 0
+    a = FlagModel.load(straight / "model.pt").state_dict()
+    b = FlagModel.load(out / "model.pt").state_dict()
+    for k in a:
+        assert torch.allclose(a[k], b[k], atol=1e-6), k
+    assert _rows(straight / "log.csv") == _rows(out / "log.csv")
+    steps = torch.load(out / "model.pt", weights_only=False)["training"]["stage_steps"]
+    assert steps == {"flow": 30, "lra": 30, "vis_flow": 10, "vis_lra": 10}
+
+
+def test_a_run_from_another_runs_flow_trains_its_own_lra(dataset: Path, straight: Path,
+                                                         tmp_path: Path) -> None:
+    out = tmp_path / "lra-seed1"
+    assert _run(dataset, out, "--from-flow", str(straight / "flow.pt"), "--stage", "lra", "--seed", "1",
+                "--set", "train.w_lra_pose=3") == 0
+    src = FlagModel.load(straight / "flow.pt").state_dict()
+    ck = torch.load(out / "checkpoint.pt", weights_only=False)
+    assert ck["done"] == ["flow", "lra"] and ck["config"]["train"]["w_lra_pose"] == 3
+    for k, v in ck["model"].items():
+        if k.startswith("lra."):
+            continue
+        assert torch.equal(v, src[k]), k  # the flow and the condition statistics are the other run's
+    lra_a = FlagModel.load(straight / "lra.pt").state_dict()
+    assert any(not torch.allclose(v, lra_a[k]) for k, v in ck["model"].items() if k.startswith("lra."))
+
+
+def test_from_flow_refuses_what_would_misstate_the_flow(dataset: Path, straight: Path,
+                                                        tmp_path: Path) -> None:
+    flow = str(straight / "flow.pt")
+    with pytest.raises(train.TrainError, match=r"train\.flow_steps"):
+        _run(dataset, tmp_path / "a", "--from-flow", flow, "--set", "train.flow_steps=12")
+    with pytest.raises(train.TrainError, match="flow stage file"):
+        _run(dataset, tmp_path / "b", "--from-flow", str(straight / "model.pt"))
+    with pytest.raises(train.TrainError, match="--stage flow"):
+        _run(dataset, tmp_path / "c", "--from-flow", flow, "--stage", "flow")
+    with pytest.raises(train.TrainError, match="does not exist"):
+        _run(dataset, tmp_path / "d", "--from-flow", str(tmp_path / "nope.pt"))
+    assert not (tmp_path / "a" / "checkpoint.pt").exists()  # nothing written by a refused start
+    with pytest.raises(train.TrainError, match="fresh --out"):
+        _run(dataset, straight, "--from-flow", flow, "--stage", "lra")
+
+
 def test_missing_dataset_is_reported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert _run(tmp_path / "nope", tmp_path / "out") == 2
     assert "train.npz: not found" in capsys.readouterr().err
