@@ -343,7 +343,10 @@ class Trainer:
         flow log rows; this run's seed and configuration then train the LRA from this run's own start."""
         if not path.exists():
             raise TrainError(f"--from-flow: {path} does not exist")
-        src = torch.load(path, map_location=self.device, weights_only=False)
+        try:
+            src = torch.load(path, map_location=self.device, weights_only=False)
+        except Exception as exc:  # a truncated or foreign file: say which, not an unpickling trace
+            raise TrainError(f"--from-flow: {path} is not a training output ({exc})") from exc
         stages = list(src.get("training", {}).get("stage_steps", {})) if isinstance(src, dict) else []
         if stages != ["flow"]:
             raise TrainError(f"--from-flow: {path} is not a flow stage file (its training covers "

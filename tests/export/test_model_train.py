@@ -126,6 +126,10 @@ def test_from_flow_refuses_what_would_misstate_the_flow(dataset: Path, straight:
         _run(dataset, tmp_path / "c", "--from-flow", flow, "--stage", "flow")
     with pytest.raises(train.TrainError, match="does not exist"):
         _run(dataset, tmp_path / "d", "--from-flow", str(tmp_path / "nope.pt"))
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes((straight / "flow.pt").read_bytes()[:100])
+    with pytest.raises(train.TrainError, match="not a training output"):
+        _run(dataset, tmp_path / "e", "--from-flow", str(junk))
     assert not (tmp_path / "a" / "checkpoint.pt").exists()  # nothing written by a refused start
     with pytest.raises(train.TrainError, match="fresh --out"):
         _run(dataset, straight, "--from-flow", flow, "--stage", "lra")
