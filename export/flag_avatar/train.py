@@ -804,14 +804,13 @@ def main(argv: list[str] | None = None) -> int:
         raise TrainError(f"--from-flow starts the stages after the flow in a fresh OUT: not with {clash}")
     args.out.mkdir(parents=True, exist_ok=True)
     trainer = Trainer(cfg, data, args.out, args.seed, device, fk, augment, quiet=args.quiet)
-    if args.from_flow is not None:
-        if (args.out / "checkpoint.pt").exists():
-            raise TrainError(f"{args.out}/checkpoint.pt exists: --from-flow needs a fresh --out")
-        trainer.adopt_flow(args.from_flow)
-    elif args.resume:
+    fresh_start = args.from_flow is not None or args.stage in ("flow", "all")
+    if args.resume:
         trainer.resume()
-    elif (args.out / "checkpoint.pt").exists() and args.stage in ("flow", "all"):
+    elif (args.out / "checkpoint.pt").exists() and fresh_start:
         raise TrainError(f"{args.out}/checkpoint.pt exists: pass --resume, or use a fresh --out")
+    elif args.from_flow is not None:
+        trainer.adopt_flow(args.from_flow)
     else:
         trainer.load_previous()
     finished = trainer.run(CLI_STAGES[args.stage], args.stop_after)
