@@ -256,8 +256,20 @@ def test_writes_documented_json_markdown_and_plots(workspace, tmp_path):
     }
     assert all(len(c["mpjpe_full_cm"]) == 4 for c in res["optimisation"]["curves"].values())
     assert set(res["visibility"]) == {"both", "left_only", "right_only", "none"}
+    pairs = res["paired"]["pairs"]
+    assert set(pairs) == {"flag_mu - mlp_regressor", "flag_mu - flag_zero",
+                          "flag_temporal_mu - temporal_regressor"}
+    for pair in pairs.values():
+        a, b = res["methods"][pair["a"]], res["methods"][pair["b"]]
+        for key in ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm"):
+            c = pair[key]
+            # The paired means are the main table's, and the interval holds their difference.
+            assert c["a"] == pytest.approx(a[key], rel=1e-5) and c["b"] == pytest.approx(b[key], rel=1e-5)
+            assert c["interval"][0] <= c["difference"] <= c["interval"][1]
     md = (tmp_path / "results.md").read_text()
-    for heading in ("## Metrics", "## Main table", "### By source", "## Discussion", "Upper body"):
+    assert "| `flag_mu - mlp_regressor` |" in md and "Paired over the same frames" in md
+    for heading in ("## Metrics", "## Main table", "### By source", "### Paired differences", "## Discussion",
+                    "Upper body"):
         assert heading in md
     assert str(workspace) not in md and str(workspace) not in (tmp_path / "results.json").read_text()
     for png in ("optimisation", "calibration", "nll", "per_joint"):

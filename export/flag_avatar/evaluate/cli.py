@@ -21,7 +21,7 @@ from tqdm import tqdm
 from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
 from flag_avatar.baselines.nearest import NearestNeighbour
-from flag_avatar.evaluate import analyses, hands, methods, report, temporal
+from flag_avatar.evaluate import analyses, hands, methods, paired, report, temporal
 from flag_avatar.evaluate.data import Split, load_split, select_frames
 from flag_avatar.evaluate.flag import (
     FlagModel,
@@ -281,6 +281,12 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
     for name, record in _training_records(args, baselines).items():
         if "missing" not in table[name]:
             table[name].update(record)
+    frame_errors = {
+        name: methods.frame_errors(body, split, pred.pose)
+        for name, pred in preds.items()
+        if pred.pose is not None and any(name in pair for pair in paired.PAIRS)
+    }
+    comparisons = paired.paired_analysis(frame_errors, split.clip_id, seed=args.seed)
     gt_fk = methods.joints_of(body, split.betas, split.pose.reshape(len(split), -1))
     consistency_mm = 1000 * float(mpjpe(root_relative(gt_fk), root_relative(split.joints)).mean())
     stage("scores", t0)
@@ -318,6 +324,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         "commit": git_commit(),
         "model_sha256": model_sha,
         "methods": table,
+        "paired": comparisons,
         "selection": {
             "split_frames": selection.total_frames,
             "split_clips": int(len(np.unique(full_split.clip_id))),

@@ -106,6 +106,18 @@ def joints_of(body: Kinematics, betas: Tensor, pose: Tensor, batch: int = 4096) 
         return batched(lambda b, p: fk(body, b, p)[0], betas, pose, batch=batch)
 
 
+def frame_errors(body: Kinematics, split: Split, pose: Tensor) -> dict[str, np.ndarray]:
+    """Per-frame errors (cm) under the main table's names, for paired comparisons."""
+    pred = joints_of(body, split.betas, pose)
+    gt = split.joints
+    return {
+        "mpjpe_full_cm": 100 * M.mpjpe_root_relative(pred, gt).numpy(),
+        "mpjpe_upper_cm": 100 * M.mpjpe_root_relative(pred, gt, UPPER_BODY).numpy(),
+        "mpjpe_lower_cm": 100 * M.mpjpe_root_relative(pred, gt, LOWER_BODY).numpy(),
+        "hand_error_cm": 100 * M.hand_errors(pred, split.obs).mean(dim=-1).numpy(),
+    }
+
+
 def score(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = None) -> dict:
     """The per-method table row (cm, m/s^2) plus per-joint errors."""
     pred = joints_of(body, split.betas, pose)

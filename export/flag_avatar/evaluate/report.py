@@ -258,6 +258,21 @@ def discussion(results: dict) -> list[str]:
             f"{reg['hand_error_cm']:.2f} cm). FLAG's case in the paper is that one model gives a pose, its "
             f"uncertainty and a prior for fitting{coda}."
         )
+        pair = (results.get("paired") or {}).get("pairs", {}).get("flag_mu - mlp_regressor")
+        if pair:
+            low, high = pair["mpjpe_full_cm"]["interval"]
+            level = 100 * results["paired"]["level"]
+            if high < 0:
+                holds = "on the full body FLAG is ahead beyond the interval"
+            elif low > 0:
+                holds = "on the full body the regressor is ahead beyond the interval"
+            else:
+                holds = "the full-body interval spans zero: these clips do not tell the two apart"
+            lines.append(
+                f"  Paired over the same frames, FLAG minus regressor is {_interval(pair['mpjpe_full_cm'])} "
+                f"cm full body and {_interval(pair['mpjpe_upper_cm'])} cm upper body ({level:.0f} % clip "
+                f"bootstrap intervals); {holds}."
+            )
     ik_hand = rows.get("analytic_ik", {}).get("hand_error_cm")
     if isinstance(ik_hand, float):
         lines.append(
@@ -406,6 +421,42 @@ def discussion(results: dict) -> list[str]:
     return lines
 
 
+PAIRED_METRICS = (
+    ("mpjpe_full_cm", "full"),
+    ("mpjpe_upper_cm", "upper"),
+    ("mpjpe_lower_cm", "lower"),
+    ("hand_error_cm", "hands"),
+)
+
+
+def _interval(c: dict) -> str:
+    low, high = c["interval"]
+    return f"{c['difference']:+.3f} [{low:+.3f}, {high:+.3f}]"
+
+
+def _paired_section(block: dict | None) -> list[str]:
+    if not block or not block["pairs"]:
+        return []
+    L = [
+        "### Paired differences",
+        "",
+        f"Method a minus method b on the same frames (cm; negative: a is the more accurate), with a "
+        f"{100 * block['level']:.0f} % interval from {block['replicates']} bootstrap replicates that "
+        "resample whole clips (frames of a clip are not independent). The interval covers the choice of "
+        "test clips, not the spread between training seeds. Last column: the share of clips on which a's "
+        "full-body error is lower.",
+        "",
+        "| a - b | " + " | ".join(label for _, label in PAIRED_METRICS) + " | clips a lower |",
+        "| --- |" + " ---: |" * (len(PAIRED_METRICS) + 1),
+    ]
+    for name, pair in block["pairs"].items():
+        cells = [_interval(pair[key]) if key in pair else "—" for key, _ in PAIRED_METRICS]
+        full = pair["mpjpe_full_cm"]
+        L.append(f"| `{name}` | " + " | ".join(cells)
+                 + f" | {100 * full['clips_a_lower']:.0f} % of {full['clips']} |")
+    return [*L, ""]
+
+
 def _main_table(rows: dict[str, dict], gt: dict) -> list[str]:
     L = [
         "| method | upper MPJPE | full MPJPE | full MPJPE, head-aligned | lower MPJPE | hand error | jitter "
@@ -525,6 +576,7 @@ def write_markdown(path: Path, results: dict, images: dict[str, Path],
                 L.append(f"| `{m}` | " + " | ".join(cells) + " |")
         L.append("")
     L += [f"![per-joint error]({_rel(images['per_joint'], path)})", ""]
+    L += _paired_section(results.get("paired"))
 
     nll = results["nll"]
     L += [
