@@ -57,6 +57,23 @@ def test_words_follow_the_numbers():
     assert "does not show up here" in text
 
 
+def test_the_paired_sentence_follows_the_interval():
+    for interval, words in (
+        ([-0.2, -0.1], "lies below zero: FLAG is ahead"),
+        ([0.1, 0.2], "lies above zero: the regressor is ahead"),
+        ([-0.1, 0.1], "spans zero: these clips do not tell the two apart"),
+    ):
+        r = _results(1.0, 4.0, 2.0, 5.0, 4.5)
+        c = {"difference": sum(interval) / 2, "interval": interval}
+        r["paired"] = {"level": 0.95, "pairs": {"flag_mu - mlp_regressor": {
+            "mpjpe_full_cm": c, "mpjpe_upper_cm": c}}}
+        text = "\n".join(report.discussion(r))
+        assert f"{c['difference']:+.3f} [{interval[0]:+.3f}, {interval[1]:+.3f}] cm full body" in text
+        assert words in text
+    # Results written before the paired analysis existed still make a discussion.
+    assert "Paired" not in "\n".join(report.discussion(_results(1.0, 4.0, 2.0, 5.0, 4.5)))
+
+
 def test_json_has_no_nan_and_no_numpy(tmp_path):
     import numpy as np
 

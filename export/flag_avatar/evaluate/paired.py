@@ -15,6 +15,12 @@ REPLICATES = 2000
 LEVEL = 0.95
 
 
+def _per_clip(diff: np.ndarray, clip_id: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sum of `diff` and frame count per clip, in clip-id order."""
+    _, inverse = np.unique(clip_id, return_inverse=True)
+    return np.bincount(inverse, weights=diff), np.bincount(inverse).astype(np.float64)
+
+
 def clip_bootstrap(diff: np.ndarray, clip_id: np.ndarray, replicates: int = REPLICATES,
                    level: float = LEVEL, seed: int = 0) -> tuple[float, float]:
     """Percentile interval of the frame-weighted mean of `diff` over clips drawn with replacement."""
@@ -30,9 +36,7 @@ def clip_bootstrap(diff: np.ndarray, clip_id: np.ndarray, replicates: int = REPL
         raise ValueError(f"replicates must be at least 1, got {replicates}")
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must lie in (0, 1), got {level}")
-    _, inverse = np.unique(clip_id, return_inverse=True)
-    sums = np.bincount(inverse, weights=diff)
-    counts = np.bincount(inverse).astype(np.float64)
+    sums, counts = _per_clip(diff, clip_id)
     clips = len(sums)
     rng = np.random.default_rng(seed)
     # How often each clip is drawn in each replicate: (replicates, clips).
@@ -52,8 +56,7 @@ def compare(errors_a: np.ndarray, errors_b: np.ndarray, clip_id: np.ndarray,
         raise ValueError(f"errors_a {a.shape} and errors_b {b.shape} differ in shape")
     diff = a - b
     low, high = clip_bootstrap(diff, clip_id, replicates, level, seed)
-    _, inverse = np.unique(clip_id, return_inverse=True)
-    per_clip = np.bincount(inverse, weights=diff)
+    per_clip, _ = _per_clip(diff, clip_id)
     return {
         "a": float(a.mean()),
         "b": float(b.mean()),

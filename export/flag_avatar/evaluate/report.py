@@ -263,9 +263,9 @@ def discussion(results: dict) -> list[str]:
             low, high = pair["mpjpe_full_cm"]["interval"]
             level = 100 * results["paired"]["level"]
             if high < 0:
-                holds = "on the full body FLAG is ahead beyond the interval"
+                holds = "the full-body interval lies below zero: FLAG is ahead on these clips"
             elif low > 0:
-                holds = "on the full body the regressor is ahead beyond the interval"
+                holds = "the full-body interval lies above zero: the regressor is ahead on these clips"
             else:
                 holds = "the full-body interval spans zero: these clips do not tell the two apart"
             lines.append(
