@@ -168,9 +168,20 @@ def test_select_scores_candidates_on_validation(workspace, capsys):
     out = capsys.readouterr().out
     rows = [line for line in out.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert [r.split(" | ")[1] for r in rows] == ["regressor", "z = mu_H", "z = 0", "z = mu_H", "z = 0"]
-    for r in rows:
-        values = [float(v) for v in r.strip(" |").split(" | ")[2:]]
+    full = []
+    for i, r in enumerate(rows):
+        cells = r.strip(" |").split(" | ")
+        values = [float(v) for v in cells[2:7]]
         assert len(values) == 5 and all(0 < v < 1000 for v in values)
+        full.append(values[0])
+        # Each row against the first: the difference of the two full-body means, inside its interval.
+        if i == 0:
+            assert cells[7] == "—"
+        else:
+            m = re.fullmatch(r"([+-][\d.]+) \[([+-][\d.]+), ([+-][\d.]+)\]", cells[7])
+            assert m, cells[7]
+            diff, low, high = map(float, m.groups())
+            assert diff == pytest.approx(full[i] - full[0], abs=2e-3) and low <= diff <= high
     assert out.startswith("val: ") and "ground-truth jitter" in out.splitlines()[0]
 
 

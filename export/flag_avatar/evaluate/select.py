@@ -11,6 +11,10 @@ LatentFitConfig fields, streamed over each window's frames in order as the evalu
 `optimise.fit` with FitConfig defaults, from the decoded mu_H) on N of the frames: its full-body MPJPE
 at the start, at its lowest iterate and at the end.
 
+The last column is each row's full-body MPJPE minus the first row's on the same frames, with a 95 %
+clip-bootstrap interval (flag_avatar.evaluate.paired): an interval that spans zero is a gap these clips
+do not resolve.
+
 Frames are picked as the evaluation picks them (windows of consecutive frames, seed 0), from the
 validation split unless --split says otherwise, so the test split stays unseen until the choice is made.
 """
@@ -21,11 +25,12 @@ import argparse
 from dataclasses import fields, replace
 from pathlib import Path
 
+import numpy as np
 import torch
 
 from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
-from flag_avatar.evaluate import hands, methods, temporal
+from flag_avatar.evaluate import hands, methods, paired, temporal
 from flag_avatar.evaluate.data import load_split, select_frames
 from flag_avatar.evaluate.flag import full_visibility, load_flag
 from flag_avatar.evaluate.kinematics import load_body
@@ -102,13 +107,24 @@ def main(argv: list[str] | None = None) -> int:
     gt_jitter = jitter(split.to_world(split.joints), split.clip_id, split.frame)
     print(f"{args.split}: {len(split)} frames ({selection.note}); "
           f"ground-truth jitter {gt_jitter:.3f} m/s^2\n")
-    print("| weights | decoding | " + " | ".join(c.removesuffix("_cm") for c in COLUMNS) + " |")
-    print("| --- | --- |" + " ---: |" * len(COLUMNS))
+    print("| weights | decoding | " + " | ".join(c.removesuffix("_cm") for c in COLUMNS)
+          + " | full vs first row, 95 % over clips |")
+    print("| --- | --- |" + " ---: |" * (len(COLUMNS) + 1))
+    first: list[np.ndarray] = []
 
     def row(name: str, how: str, pred: methods.Prediction) -> None:
         assert pred.pose is not None
         scores = methods.score(body, split, pred.pose)
-        print(f"| {name} | {how} | " + " | ".join(f"{scores[c]:.3f}" for c in COLUMNS) + " |", flush=True)
+        # Gaps between candidates are often smaller than the spread over clips: say which are.
+        full = methods.frame_errors(body, split, pred.pose)["mpjpe_full_cm"]
+        if first:
+            c = paired.compare(full, first[0], split.clip_id, seed=args.seed)
+            versus = f"{c['difference']:+.3f} [{c['interval'][0]:+.3f}, {c['interval'][1]:+.3f}]"
+        else:
+            first.append(full)
+            versus = "—"
+        print(f"| {name} | {how} | " + " | ".join(f"{scores[c]:.3f}" for c in COLUMNS) + f" | {versus} |",
+              flush=True)
 
     for path in args.regressor:
         b = baseline_store.load(path)
