@@ -263,13 +263,14 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
 
     t0 = time.perf_counter()
     table: dict[str, dict] = {}
+    frame_errors: dict[str, dict[str, np.ndarray]] = {}  # per-frame errors for the paired analysis
     # One of the two intermediate-supervision ablations applies: the one the shipped model is not.
     other = {"flag_no_intermediate_supervision", "flag_intermediate_supervision"} - {ablation_key}
     for name in (m for m in METHOD_ORDER if m not in other):
         if name in preds:
             p = preds[name]
             assert p.pose is not None
-            row = methods.score(body, split, p.pose)
+            row, frame_errors[name] = methods.score_with_frames(body, split, p.pose)
             row["ms_per_frame"] = 1000 * p.seconds / len(split)
             row["description"] = methods.DESCRIPTIONS[name]
             table[name] = row
@@ -281,11 +282,6 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
     for name, record in _training_records(args, baselines).items():
         if "missing" not in table[name]:
             table[name].update(record)
-    frame_errors = {
-        name: methods.frame_errors(body, split, pred.pose)
-        for name, pred in preds.items()
-        if pred.pose is not None and any(name in pair for pair in paired.PAIRS)
-    }
     comparisons = paired.paired_analysis(frame_errors, split.clip_id, seed=args.seed)
     gt_fk = methods.joints_of(body, split.betas, split.pose.reshape(len(split), -1))
     consistency_mm = 1000 * float(mpjpe(root_relative(gt_fk), root_relative(split.joints)).mean())

@@ -106,30 +106,28 @@ def joints_of(body: Kinematics, betas: Tensor, pose: Tensor, batch: int = 4096) 
         return batched(lambda b, p: fk(body, b, p)[0], betas, pose, batch=batch)
 
 
-def frame_errors(body: Kinematics, split: Split, pose: Tensor) -> dict[str, np.ndarray]:
-    """Per-frame errors (cm) under the main table's names, for paired comparisons."""
-    pred = joints_of(body, split.betas, pose)
-    gt = split.joints
-    return {
-        "mpjpe_full_cm": 100 * M.mpjpe_root_relative(pred, gt).numpy(),
-        "mpjpe_upper_cm": 100 * M.mpjpe_root_relative(pred, gt, UPPER_BODY).numpy(),
-        "mpjpe_lower_cm": 100 * M.mpjpe_root_relative(pred, gt, LOWER_BODY).numpy(),
-        "hand_error_cm": 100 * M.hand_errors(pred, split.obs).mean(dim=-1).numpy(),
-    }
-
-
 def score(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = None) -> dict:
     """The per-method table row (cm, m/s^2) plus per-joint errors."""
+    return score_with_frames(body, split, pose, vis)[0]
+
+
+def score_with_frames(body: Kinematics, split: Split, pose: Tensor,
+                      vis: Tensor | None = None) -> tuple[dict, dict[str, np.ndarray]]:
+    """`score`'s row, and the per-frame errors (cm) its full, upper, lower and hand means are taken
+    over, under the same names, for paired comparisons."""
     pred = joints_of(body, split.betas, pose)
     gt = split.joints
     aligned = head_aligned(pred, split.obs)
     hands = M.hand_errors(pred, split.obs)
+    full = M.mpjpe_root_relative(pred, gt)
+    upper = M.mpjpe_root_relative(pred, gt, UPPER_BODY)
+    lower = M.mpjpe_root_relative(pred, gt, LOWER_BODY)
     row = {
-        "mpjpe_upper_cm": 100 * float(M.mpjpe_root_relative(pred, gt, UPPER_BODY).mean()),
-        "mpjpe_full_cm": 100 * float(M.mpjpe_root_relative(pred, gt).mean()),
+        "mpjpe_upper_cm": 100 * float(upper.mean()),
+        "mpjpe_full_cm": 100 * float(full.mean()),
         "mpjpe_full_head_aligned_cm": 100 * float(M.mpjpe(aligned, gt).mean()),
         "mpjpe_upper_head_aligned_cm": 100 * float(M.mpjpe(aligned, gt, UPPER_BODY).mean()),
-        "mpjpe_lower_cm": 100 * float(M.mpjpe_root_relative(pred, gt, LOWER_BODY).mean()),
+        "mpjpe_lower_cm": 100 * float(lower.mean()),
         "hand_error_cm": 100 * float(hands.mean()),
         "jitter": M.jitter(split.to_world(aligned), split.clip_id, split.frame),
         "foot_skating_cm_s": M.foot_skating(split.to_world(aligned), split.to_world(gt), split.clip_id,
@@ -139,8 +137,6 @@ def score(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = Non
         ],
     }
     if len(np.unique(split.source)) > 1:
-        full = M.mpjpe_root_relative(pred, gt)
-        upper = M.mpjpe_root_relative(pred, gt, UPPER_BODY)
         row["by_source"] = {}
         for src in np.unique(split.source):
             sel = torch.as_tensor(split.source == src)
@@ -153,4 +149,10 @@ def score(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = Non
         shown, hidden = vis > 0.5, vis <= 0.5
         row["hand_error_visible_cm"] = 100 * float(hands[shown].mean()) if shown.any() else None
         row["hand_error_hidden_cm"] = 100 * float(hands[hidden].mean()) if hidden.any() else None
-    return row
+    frames = {
+        "mpjpe_full_cm": 100 * full.numpy(),
+        "mpjpe_upper_cm": 100 * upper.numpy(),
+        "mpjpe_lower_cm": 100 * lower.numpy(),
+        "hand_error_cm": 100 * hands.mean(dim=-1).numpy(),
+    }
+    return row, frames

@@ -114,9 +114,9 @@ def main(argv: list[str] | None = None) -> int:
 
     def row(name: str, how: str, pred: methods.Prediction) -> None:
         assert pred.pose is not None
-        scores = methods.score(body, split, pred.pose)
+        scores, frames = methods.score_with_frames(body, split, pred.pose)
         # Gaps between candidates are often smaller than the spread over clips: say which are.
-        full = methods.frame_errors(body, split, pred.pose)["mpjpe_full_cm"]
+        full = frames["mpjpe_full_cm"]
         if first:
             c = paired.compare(full, first[0], split.clip_id, seed=args.seed)
             versus = f"{c['difference']:+.3f} [{c['interval'][0]:+.3f}, {c['interval'][1]:+.3f}]"
