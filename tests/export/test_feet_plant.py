@@ -69,32 +69,51 @@ def test_the_streams_cover_every_branch(stored):
 
 
 def test_planted_feet_hold_their_place_and_every_sole_stays_above_the_floor(stored):
+    """A held foot stays exactly where it touched down while its leg has room; where the hip has moved
+    beyond soft_reach of the leg's length (or the crouch has not caught up yet), the eased reach draws the
+    ankle in towards the hip, horizontally by no more than the eased share of the leg's length."""
+    skeleton = fixture_skeleton(stored)
+    eased = 0
     for s in stored["streams"]:
-        floor = s["options"]["floor_height"]
-        held: dict[int, np.ndarray] = {}
+        floor, soft = s["options"]["floor_height"], s["options"]["soft_reach"]
+        rest = skeleton.rest(torch.tensor([s["betas"]], dtype=torch.float64))[0].numpy()
+        held: dict[int, np.ndarray] = {}  # where each held foot is shown while its leg has room
+        holding: set[int] = set()
         for f in s["frames"]:
             e = f["expected"]
             assert _lowest_sole(e["joints"]) > floor - 1e-6, s["name"]
             j = np.asarray(e["joints"]).reshape(22, 3)
-            for side, (_, _, ankle, foot) in enumerate(LEGS):
-                if e["planted"][side] and e["weight"][side] == 1.0:
-                    if e["released"][side] is not None or e["restart"] is not None:
-                        held.pop(side, None)
-                    if side in held:
-                        # Held where it touched down, turned as it touched down: ankle and toe stay put.
-                        assert np.abs(j[[ankle, foot]] - held[side]).max() < 1e-6, s["name"]
-                    held.setdefault(side, j[[ankle, foot]].copy())
-                else:
+            for side, (hip, knee, ankle, foot) in enumerate(LEGS):
+                if not (e["planted"][side] and e["weight"][side] == 1.0) or e["released"][side] or e["restart"]:
                     held.pop(side, None)
+                    holding.discard(side)
+                    if not (e["planted"][side] and e["weight"][side] == 1.0):
+                        continue
+                first = side not in holding
+                holding.add(side)
+                length = np.linalg.norm(rest[hip] - rest[knee]) + np.linalg.norm(rest[knee] - rest[ankle])
+                if np.linalg.norm(j[ankle] - j[hip]) < soft * length - 1e-6 and not first:
+                    # Held where it touched down, turned as it touched down: ankle and toe stay put.
+                    ref = held.setdefault(side, j[[ankle, foot]].copy())
+                    assert np.abs(j[[ankle, foot]] - ref).max() < 1e-6, s["name"]
+                elif side in held:
+                    eased += 1
+                    shift = np.hypot(*(j[ankle] - held[side][0])[[0, 2]])
+                    assert shift <= (1 - soft) * length + 1e-3, s["name"]
+    assert eased > 0  # the streams reach the eased range
 
 
 def test_the_crouch_lowers_the_body_as_the_model_rises(stored):
-    crouch = _streams(stored)["crouch"]["frames"]
-    rise = np.array([f["translation"][1] for f in crouch])
-    drop = np.array([f["expected"]["pelvis_drop"] for f in crouch])
-    assert all(f["expected"]["planted"] == [True, True] for f in crouch)
+    crouch = _streams(stored)["crouch"]
+    rise = np.array([f["translation"][1] for f in crouch["frames"]])
+    drop = np.array([f["expected"]["pelvis_drop"] for f in crouch["frames"]])
+    assert all(f["expected"]["planted"] == [True, True] for f in crouch["frames"])
     assert drop.max() > 0.1 and drop.max() <= FEET_DEFAULTS.max_pelvis_drop
-    assert np.corrcoef(rise, drop)[0, 1] > 0.99
+    # It follows the rise about drop_time later (a critically damped follow lags by about its time
+    # constant), and with no sharper turn than the rise's.
+    lag = round(crouch["options"]["drop_time"] * 30)
+    assert np.corrcoef(rise[: len(rise) - lag], drop[lag:])[0, 1] > 0.99
+    assert np.abs(np.diff(drop, 2)).max() <= np.abs(np.diff(rise, 2)).max()
 
 
 def test_the_walk_alternates_planted_and_swinging_feet(stored):

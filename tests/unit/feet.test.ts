@@ -164,6 +164,8 @@ describe("solve({ feet: 'plant' })", () => {
       [{ floorHeight: Number.NaN }, 'options.feet.floorHeight'],
       [{ releaseTime: -1 }, 'options.feet.releaseTime'],
       [{ stretchLimit: 1.5 }, 'options.feet.stretchLimit'],
+      [{ dropTime: -1 }, 'options.feet.dropTime'],
+      [{ softReach: 1.5 }, 'options.feet.softReach'],
       [{ contactOn: 0.3, contactOff: 0.5 }, 'options.feet.contactOff'],
       [{ contactSource: {} as ContactSource }, 'options.feet.contactSource'],
     ] as const;

@@ -5,9 +5,10 @@ operation in float64, batched over independent streams (one row per stream, one 
 
 While a foot is in contact its ankle is held where it touched down (horizontally where it was, lowered so
 its sole is on the floor) and the two-bone leg IK (hands.ik.solve_two_bone, the library's solveTwoBone)
-keeps it there as the pelvis moves; the body lowers rather than stretch a planted leg, a leg that would
+keeps it there as the pelvis moves; the body lowers rather than stretch a planted leg (following what the
+legs need with a critically damped lag), near full extension the IK eases the leg's reach, a leg that would
 stretch further or a foot whose contact ends is let go over a blend, and every sole point stays above the
-floor. Golden vectors: tests/fixtures/feet-plant.json (`python -m flag_avatar.feet.fixtures`).
+floor. Golden vectors: tests/fixtures/feet-plant.json (`python -m flag_avatar.feet.plant_fixtures`).
 """
 
 from __future__ import annotations
@@ -55,9 +56,11 @@ class FeetOptions:
     release_time: float = 0.15
     max_pelvis_drop: float = 0.15
     stretch_limit: float = 0.995
-    max_slip: float = 0.1
-    contact_on: float = 0.6
-    contact_off: float = 0.4
+    max_slip: float = 0.15
+    drop_time: float = 0.15
+    soft_reach: float = 0.97
+    contact_on: float = 0.5
+    contact_off: float = 0.3
     max_gap: float = 0.5
     teleport_distance: float = 0.5
 
@@ -222,6 +225,34 @@ def ease(w: _W) -> _W:
     return w * w * (3 - 2 * w)
 
 
+def follow(x: float, v: float, target: float, dt: float, time: float) -> tuple[float, float]:
+    """x and its speed v a step dt further on a critically damped approach to `target` with time constant
+    `time` (at once where either is 0): the crouch follows what the legs need without a jump in height or
+    speed, which every joint of the body would carry."""
+    if not dt > 0 or not time > 0:
+        return target, 0.0
+    w = 2.0 / time
+    k = w * dt
+    decay = 1.0 / (1.0 + k + 0.48 * k * k + 0.235 * k * k * k)  # exp(-k), as the usual smooth-damp step
+    change = x - target
+    step = (v + w * change) * dt
+    return target + (change + step) * decay, (v - w * step) * decay
+
+
+def eased_goal(hip: Tensor, goal: Tensor, length: Tensor, soft: float) -> Tensor:
+    """The goal (n,3) a leg of `length` (n,) from `hip` (n,3) is aimed at: as given within soft * length,
+    beyond that drawn in so the reach approaches the full length ever more slowly. A knee near full
+    extension swings far for a millimetre of hip motion; this keeps it from snapping."""
+    if not soft < 1:
+        return goal
+    v = goal - hip
+    d = v.norm(dim=-1)
+    start = soft * length
+    room = length - start
+    eased = torch.where(d > start, start + room * (1 - torch.exp(-(d - start) / room)), d)
+    return hip + v * (eased / d.clamp_min(1e-12))[:, None]
+
+
 def nlerp(a: list[float], b: list[float], s: float) -> list[float]:
     """Unit quaternion (x, y, z, w) a share s of the way from a to b (normalised lerp, the short way)."""
     sign = -1.0 if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] < 0 else 1.0
@@ -257,6 +288,7 @@ class _Stream:
         self.last_head = [0.0, 0.0, 0.0]
         self.pending_reset = False
         self.drop = 0.0
+        self.drop_speed = 0.0
 
     def reset(self) -> None:
         self.last_time = None
@@ -280,7 +312,7 @@ class _Stream:
                 if self.held[s]:
                     released[s] = restart
                 self.held[s], self.weight[s] = False, 0.0
-            dt, self.drop = 0.0, 0.0
+            dt, self.drop, self.drop_speed = 0.0, 0.0, 0.0
         self.pending_reset = False
         self.last_time, self.last_head = time, list(head)
         return restart, dt, released
@@ -310,7 +342,7 @@ class _Stream:
                 released[s] = CONTACT
         # The body lowers as far as the planted legs need, up to max_pelvis_drop; a leg that needs more is
         # let go, and so is a foot the model's has moved more than max_slip away from.
-        drop = 0.0
+        need_most = 0.0
         for s in range(2):
             if not self.held[s]:
                 continue
@@ -322,17 +354,14 @@ class _Stream:
                 self.held[s] = False
                 released[s] = STRETCH if need > o.max_pelvis_drop else SLIP
             else:
-                drop = max(drop, need)
+                need_most = max(need_most, need)
         for s in range(2):
             if self.held[s]:
                 self.weight[s] = 1.0
             else:
                 self.weight[s] = max(0.0, self.weight[s] - dt / o.release_time) if o.release_time > 0 else 0.0
-        # The body rises back over about the release time rather than jump up when a leg lets go.
-        if o.release_time > 0:
-            drop = max(drop, self.drop * math.exp(-dt / o.release_time))
-        self.drop = drop
-        return drop
+        self.drop, self.drop_speed = follow(self.drop, self.drop_speed, need_most, dt, o.drop_time)
+        return self.drop
 
 
 @dataclass
@@ -368,7 +397,7 @@ def _prepare(skeleton: PlantSkeleton, o: FeetOptions, betas: Tensor, world_pose:
 
 
 def _finish(prep: _Prepared, pose: Tensor, world_pose: Tensor, translation: Tensor, drop: Tensor,
-            anchor: Tensor, turn: Tensor, weight: Tensor, floor: Tensor) -> tuple[Tensor, ...]:
+            anchor: Tensor, turn: Tensor, weight: Tensor, floor: Tensor, soft: float) -> tuple[Tensor, ...]:
     """The batched last step: each leg's IK onto its goal (the held ankle and foot rotation, blended while
     released, lifted above the floor), the body raised where a sole point stays below the floor. Returns
     the pose, world pose, translation, world joints, global rotations and the floor lift."""
@@ -391,6 +420,7 @@ def _finish(prep: _Prepared, pose: Tensor, world_pose: Tensor, translation: Tens
         goal[:, 1] += torch.where(low < floor, floor - low, 0.0)
         move = ((goal - A).norm(dim=-1) >= 1e-9) | (w > 0)
         H, K = J[:, hip] + t, J[:, knee] + t
+        goal = eased_goal(H, goal, (K - H).norm(dim=-1) + (A - K).norm(dim=-1), soft)
         knee2, ankle2, _ = solve_two_bone(H, K, A, goal, pole)
         d_hip = rotation_between(_unit(K - H), _unit(knee2 - H))
         shin = (d_hip @ _unit(A - K)[..., None])[..., 0]
@@ -465,7 +495,7 @@ class FootPlanter:
         weight = torch.tensor([s.weight for s in self.streams], dtype=F64)
         pose, world_pose, t, joints_out, rots, lift = _finish(
             prep, pose, world_pose, translation, torch.tensor(drop, dtype=F64), anchor, turn, weight,
-            self.floor)
+            self.floor, o.soft_reach)
         report = PlantReport(contacts.clone(), torch.tensor([s.held for s in self.streams]), weight,
                              torch.tensor([rel for _, _, rel in starts]), torch.tensor(drop, dtype=F64), lift,
                              restart)
@@ -547,7 +577,7 @@ def plant_clips(skeleton: PlantSkeleton, stream: np.ndarray, betas: Tensor, pose
         d = torch.tensor(drop, dtype=F64)
         r = _finish(prep, pose[rows].to(F64), world_pose[rows].to(F64), translation[rows].to(F64), d,
                     torch.tensor(anchor, dtype=F64), torch.tensor(turn, dtype=F64),
-                    torch.tensor(weight, dtype=F64), floors[rows])
+                    torch.tensor(weight, dtype=F64), floors[rows], o.soft_reach)
         out.pose[rows], out.world_pose[rows], out.translation[rows], out.joints[rows] = r[0], r[1], r[2], r[3]
         out.pelvis_drop[rows], out.floor_lift[rows] = d, r[5]
     return out

@@ -141,15 +141,15 @@ function readFeet(o: FeetCreateOptions | undefined): FeetCreateOptions {
   if (typeof o !== 'object' || o === null) throw new FlagInputError('options.feet', `expected an object, got ${describe(o)}`);
   const v = { ...FEET_DEFAULTS, ...o };
   if (typeof v.floorHeight !== 'number' || !Number.isFinite(v.floorHeight)) throw new FlagInputError('options.feet.floorHeight', `expected a finite number of metres, got ${describe(v.floorHeight)}`);
-  for (const k of ['releaseTime', 'maxPelvisDrop'] as const) {
+  for (const k of ['releaseTime', 'maxPelvisDrop', 'dropTime'] as const) {
     if (typeof v[k] !== 'number' || !(v[k] >= 0) || !Number.isFinite(v[k])) throw new FlagInputError(`options.feet.${k}`, `expected a number >= 0, got ${describe(v[k])}`);
   }
   for (const k of ['maxGap', 'teleportDistance', 'maxSlip'] as const) {
     if (typeof v[k] !== 'number' || !(v[k] > 0) || !Number.isFinite(v[k])) throw new FlagInputError(`options.feet.${k}`, `expected a positive number, got ${describe(v[k])}`);
   }
   if (typeof v.stretchLimit !== 'number' || !(v.stretchLimit > 0 && v.stretchLimit <= 1)) throw new FlagInputError('options.feet.stretchLimit', `expected a number in (0, 1], got ${describe(v.stretchLimit)}`);
-  for (const k of ['contactOn', 'contactOff'] as const) {
-    if (typeof v[k] !== 'number' || !(v[k] >= 0 && v[k] <= 1)) throw new FlagInputError(`options.feet.${k}`, `expected a probability in [0, 1], got ${describe(v[k])}`);
+  for (const k of ['softReach', 'contactOn', 'contactOff'] as const) {
+    if (typeof v[k] !== 'number' || !(v[k] >= 0 && v[k] <= 1)) throw new FlagInputError(`options.feet.${k}`, `expected a number in [0, 1], got ${describe(v[k])}`);
   }
   if (v.contactOff > v.contactOn) throw new FlagInputError('options.feet.contactOff', `expected at most contactOn (${v.contactOn}), got ${describe(v.contactOff)}`);
   const src = o.contactSource;

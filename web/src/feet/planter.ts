@@ -1,9 +1,9 @@
 // Planted feet on a solved stream: while a foot is in contact its ankle is held where it touched down
 // (horizontally where it was, lowered so its sole is on the floor), the foot keeps the rotation it
 // touched down with, and a two-bone leg IK keeps it there as the pelvis moves. The body lowers (a crouch)
-// rather than stretch a planted leg, and rises back over the release time; a leg that would stretch
-// further, or a foot whose contact ends, is let go over a short eased blend; every sole point stays
-// above the floor. Mirrored by export/flag_avatar/feet/plant.py (tests/fixtures/feet-plant.json).
+// rather than stretch a planted leg, following what the legs need with a critically damped lag; near
+// full extension the IK eases the leg's reach; a leg that would stretch further, or a foot whose contact
+// ends, is let go over a short eased blend; every sole point stays above the floor. Mirrored by export/flag_avatar/feet/plant.py (tests/fixtures/feet-plant.json).
 import { forwardKinematics, restJointsFor, type SkeletonData } from '../body/kinematics.js';
 import { NUM_JOINTS, POSE_DIM } from '../body/skeleton.js';
 import { solveTwoBone } from '../ik/two-bone.js';
@@ -23,12 +23,22 @@ export interface FeetOptions {
   stretchLimit?: number;
   /**
    * A planted foot is let go once the model's ankle is further than this from it horizontally, m: the
-   * body has moved on, and holding the foot longer would pull the leg away from the model's. Default 0.1.
+   * body has moved on, and holding the foot longer would pull the leg away from the model's. Default 0.15.
    */
   maxSlip?: number;
-  /** A foot plants when its contact probability reaches this. Default 0.6. */
+  /**
+   * Time constant of the crouch, s: the body lowers and rises toward what the planted legs need on a
+   * critically damped curve, so no frame jumps in height (every joint would carry it). 0: at once. Default 0.15.
+   */
+  dropTime?: number;
+  /**
+   * Share of a leg's length beyond which the leg IK eases its reach toward the full length instead of
+   * straightening at once: near full extension a knee swings far for a millimetre of hip motion. 1: off. Default 0.97.
+   */
+  softReach?: number;
+  /** A foot plants when its contact probability reaches this. Default 0.5. */
   contactOn?: number;
-  /** ... and is released when it falls below this one. Default 0.4. */
+  /** ... and is released when it falls below this one. Default 0.3. */
   contactOff?: number;
   /** A longer gap between frames (s) releases both feet. Default 0.5, as the smoothing's. */
   maxGap?: number;
@@ -41,9 +51,11 @@ export const FEET_DEFAULTS: Readonly<Required<FeetOptions>> = {
   releaseTime: 0.15,
   maxPelvisDrop: 0.15,
   stretchLimit: 0.995,
-  maxSlip: 0.1,
-  contactOn: 0.6,
-  contactOff: 0.4,
+  maxSlip: 0.15,
+  dropTime: 0.15,
+  softReach: 0.97,
+  contactOn: 0.5,
+  contactOff: 0.3,
   maxGap: 0.5,
   teleportDistance: 0.5,
 };
@@ -108,7 +120,8 @@ export class FootPlanter {
   private readonly feet: Record<FootSide, FootState> = { left: footState(), right: footState() };
   private lastTime: number | null = null;
   private readonly lastHead = new Float64Array(3);
-  private lastDrop = 0;
+  private drop = 0;
+  private dropSpeed = 0;
   private pendingReset = false;
   // Scratch, reused frame to frame.
   private readonly rest = new Float64Array(POSE_DIM);
@@ -147,7 +160,8 @@ export class FootPlanter {
         this.release(side);
       }
       dt = 0;
-      this.lastDrop = 0;
+      this.drop = 0;
+      this.dropSpeed = 0;
     }
     this.pendingReset = false;
     this.lastTime = frame.time;
@@ -190,7 +204,7 @@ export class FootPlanter {
 
     // The body lowers as far as the planted legs need, up to maxPelvisDrop; a leg that needs more is let
     // go, and so is a foot the model's has moved more than maxSlip away from.
-    let drop = 0;
+    let needMost = 0;
     for (const side of FOOT_SIDES) {
       const f = this.feet[side];
       if (!f.held) continue;
@@ -203,15 +217,14 @@ export class FootPlanter {
       if (need > o.maxPelvisDrop || slip > o.maxSlip) {
         f.held = false;
         released[side] = need > o.maxPelvisDrop ? 'stretch' : 'slip';
-      } else drop = Math.max(drop, need);
+      } else needMost = Math.max(needMost, need);
     }
     for (const side of FOOT_SIDES) {
       const f = this.feet[side];
       f.weight = f.held ? 1 : o.releaseTime > 0 ? Math.max(0, f.weight - dt / o.releaseTime) : 0;
     }
-    // The body rises back over about the release time rather than jump up when a leg lets go.
-    if (o.releaseTime > 0) drop = Math.max(drop, this.lastDrop * Math.exp(-dt / o.releaseTime));
-    this.lastDrop = drop;
+    [this.drop, this.dropSpeed] = follow(this.drop, this.dropSpeed, needMost, dt, o.dropTime);
+    const drop = this.drop;
     t[1] -= drop;
 
     // Leg IK onto each foot's goal: the held ankle and foot rotation (blended while released), lifted above the floor.
@@ -231,6 +244,7 @@ export class FootPlanter {
       // A straight leg has no bend plane of its own: the knee bends forward, the pelvis's +z.
       const pole = [0, 0, 0];
       quatRotate(this.q, 0, [0, 0, 1], 0, pole, 0);
+      easeGoal(H, goal, dist(J, hip, J, knee) + dist(J, knee, J, ankle), o.softReach);
       const sol = solveTwoBone(H, K, A, goal, pole);
       const dH = new Float64Array(4), dK = new Float64Array(4), qh = new Float64Array(4), qk = new Float64Array(4);
       quatFromUnitVectors(unit(sub(K, H)), unit(sub(sol.elbow, H)), dH, 0);
@@ -274,6 +288,29 @@ export class FootPlanter {
 
 function footState(): FootState {
   return { held: false, weight: 0, anchor: new Float64Array(3), turn: Float64Array.of(0, 0, 0, 1) };
+}
+
+/** [x, its speed] a step dt further on a critically damped approach to `target` (time constant `time`; at once where either is 0). */
+function follow(x: number, v: number, target: number, dt: number, time: number): [number, number] {
+  if (!(dt > 0) || !(time > 0)) return [target, 0];
+  const w = 2 / time;
+  const k = w * dt;
+  const decay = 1 / (1 + k + 0.48 * k * k + 0.235 * k * k * k); // exp(-k), as the usual smooth-damp step
+  const change = x - target;
+  const step = (v + w * change) * dt;
+  return [target + (change + step) * decay, (v - w * step) * decay];
+}
+
+/** Draws `goal` in (in place) so a leg of `length` from `hip` reaches beyond soft * length ever more slowly toward its full length. */
+function easeGoal(hip: number[], goal: number[], length: number, soft: number): void {
+  if (!(soft < 1)) return;
+  const v = sub(goal, hip);
+  const d = Math.hypot(v[0], v[1], v[2]);
+  const start = soft * length;
+  if (!(d > start)) return;
+  const room = length - start;
+  const eased = start + room * (1 - Math.exp(-(d - start) / room));
+  for (let i = 0; i < 3; i++) goal[i] = hip[i] + (v[i] * eased) / d;
 }
 
 /** The blend's share of the held position at weight w in [0, 1] (smoothstep: no jump in speed at either end of a release). */
