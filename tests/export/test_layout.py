@@ -102,6 +102,7 @@ LAYERS = (
     ("fixtures",),
     ("body",),
     ("data",),
+    ("device",),
     ("model", "hands"),
     ("train",),
     ("feet",),

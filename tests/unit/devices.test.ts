@@ -5,6 +5,8 @@ import {
   GRIP_GEOMETRY,
   gripOffset,
   selectHandOffset,
+  VIEWER_TO_HEAD,
+  viewerOffset,
   XrTracking,
   type XrFrameLike,
   type XrInputSourceLike,
@@ -145,5 +147,37 @@ describe('XrTracking (the WebXR adapter)', () => {
     expect(err).toBeInstanceOf(FlagInputError);
     expect((err as FlagInputError).field).toBe('options.offsets["htc-vive"].left.quaternion');
     expect(() => new XrTracking({ offsets: { x: 3 as never } })).toThrow(/options\.offsets/);
+  });
+
+  it('moves the viewer to the head joint, below and behind the eyes, scaled with the height', () => {
+    const turn = [0, Math.sin(Math.PI / 4), 0, Math.cos(Math.PI / 4)]; // facing -x (a quarter turn left)
+    const poses = new Map<unknown, { p: number[]; q: number[] }>([['viewer:ref', { p: [0.5, 1.6, -0.2], q: turn }]]);
+    const out = new XrTracking().read(fakeFrame(poses), 'ref', []);
+    expect(out?.viewer.position).toEqual([0.5, 1.6, -0.2]);
+    const head = out?.input.head.position as number[];
+    // Viewer coordinates (0, -4.1, +8.1 cm) turned a quarter left: +z of the viewer is world +x.
+    expect(head[0]).toBeCloseTo(0.5 + VIEWER_TO_HEAD[2], 9);
+    expect(head[1]).toBeCloseTo(1.6 + VIEWER_TO_HEAD[1], 9);
+    expect(head[2]).toBeCloseTo(-0.2, 9);
+    expect(out?.input.head.quaternion).toEqual(turn);
+    const tall = new XrTracking({ height: 1.9 });
+    const h = (tall.read(fakeFrame(poses), 'ref', [])?.input.head.position as number[])[1];
+    expect(h).toBeCloseTo(1.6 + (viewerOffset(1.9).position as number[])[1], 9);
+    expect(h).toBeLessThan(head[1]);
+    tall.setHeight(1.6972);
+    expect(tall.read(fakeFrame(poses), 'ref', [])?.input.head.position).toEqual(head);
+  });
+
+  it('takes the viewer as the head joint with viewerOffset null, and keeps a custom offset when the height changes', () => {
+    const poses = new Map<unknown, { p: number[]; q: number[] }>([['viewer:ref', { p: [0, 1.6, 0], q: [0, 0, 0, 1] }]]);
+    expect(new XrTracking({ viewerOffset: null }).read(fakeFrame(poses), 'ref', [])?.input.head.position).toEqual([0, 1.6, 0]);
+    const custom = new XrTracking({ viewerOffset: { position: [0, -0.05, 0.1] } });
+    custom.setHeight(1.5);
+    const p = custom.read(fakeFrame(poses), 'ref', [])?.input.head.position as number[];
+    expect(p[1]).toBeCloseTo(1.55, 12);
+    expect(p[2]).toBeCloseTo(0.1, 12);
+    expect(() => new XrTracking({ height: 12 })).toThrow(/options\.height/);
+    expect(() => custom.setHeight(Number.NaN)).toThrow(FlagInputError);
+    expect(() => new XrTracking({ viewerOffset: { position: [0, Number.NaN, 0] } })).toThrow(/options\.viewerOffset\.position/);
   });
 });

@@ -1,6 +1,6 @@
 // The demo's only door to the library: the solver (FlagAvatar, inference in a worker) and the body mesh
 // (BodyModel, CPU skinning). Everything else in web/demo talks to the small interfaces below.
-import { FEET, FlagAvatar, MODEL_FOLDERS, type ModelChoice, type TrackingInput } from '../src/index.js';
+import { betasForHeight, FEET, FlagAvatar, heightForHead, heightRange, MODEL_FOLDERS, type ModelChoice, type TrackingInput } from '../src/index.js';
 import { BodyModel, type BodyState, JOINT_PARENTS, readBodyAsset } from '../src/body/index.js';
 import type { BodyTopology } from './body-view.js';
 import type { LatentChoice } from './settings.js';
@@ -68,6 +68,15 @@ export interface DemoBody extends BodyTopology {
   fk(betas: ArrayLike<number>, worldPose: ArrayLike<number>): { joints: Float64Array; rotations: Float64Array };
   /** height = h0 + coef . betas, from the asset header (docs/body.md); null without one. */
   readonly heightMapping: { h0: number; coef: readonly number[] } | null;
+  /** The library's height calibration on this body (null without a height mapping). */
+  readonly height: {
+    /** Betas of a standing height, the other sliders as betas[1..]. */
+    betas(height: number, shape: readonly number[]): Float32Array;
+    /** The standing height whose rest head joint is at `headY` (a headset's head joint while standing straight). */
+    forHead(headY: number, shape: readonly number[]): number;
+    /** The heights the betas reach. */
+    readonly range: [number, number];
+  } | null;
 }
 
 export interface DemoBackend {
@@ -165,6 +174,9 @@ function createBody(bytes: Uint8Array, source: string): DemoBody {
     weights,
     parents: JOINT_PARENTS,
     heightMapping: mapping ? { h0: mapping.h0, coef: mapping.coef } : null,
+    height: mapping
+      ? { betas: (h, shape) => betasForHeight(model, h, shape), forHead: (y, shape) => heightForHead(model, y, shape), range: heightRange(model) }
+      : null,
     restJoints(betas) {
       return Float32Array.from(model.restJoints(betas, state));
     },

@@ -13,7 +13,6 @@ import { createMirror } from './mirror.js';
 import { createPanel, type PresetName } from './panel.js';
 import { presetPoses } from './presets.js';
 import { type DemoSettings, defaultSettings, MAX_SAMPLES } from './settings.js';
-import { betasFor, heightForHeadY, heightRange } from './shape.js';
 import { createStage } from './scene.js';
 import { createTargets, TRACKERS, type TrackerName, type TrackerPose } from './targets.js';
 import { rampCss, SPREAD_FULL_SCALE_M, spreadColors, vertexSpread } from './uncertainty.js';
@@ -89,8 +88,10 @@ async function main(): Promise<void> {
   const body = backend.body;
   hud.status(backend.usesWorker ? 'worker inference' : 'main-thread inference');
 
-  let betas = betasFor(body, settings.height, settings.shape);
-  const range = heightRange(body);
+  // Betas of the height slider's height, its other sliders as betas[1..].
+  const betasFor = (): Float32Array => body.height?.betas(settings.height, settings.shape) ?? new Float32Array(10);
+  let betas = betasFor();
+  const range = body.height?.range ?? null;
 
   const view: BodyView = createBodyView(body);
   scene.add(view.mesh, view.firstPerson);
@@ -227,7 +228,7 @@ async function main(): Promise<void> {
         break;
       case 'height':
       case 'shape':
-        betas = betasFor(body, settings.height, settings.shape);
+        betas = betasFor();
         break;
       case 'mirror':
       case 'ghosts':
@@ -243,7 +244,7 @@ async function main(): Promise<void> {
   const reset = (): void => {
     Object.assign(settings, defaultSettings());
     backend.reset();
-    betas = betasFor(body, settings.height, settings.shape);
+    betas = betasFor();
     panel.sync();
     for (const k of ['gizmoMode', 'leftTracked', 'uncertainty'] as const) onSetting(k);
     applyPreset('tpose');
@@ -291,7 +292,8 @@ async function main(): Promise<void> {
   const calibrate = (): void => {
     if (!range) return;
     const headY = targets.pose('head').position[1];
-    settings.height = Math.round(heightForHeadY(body, headY, settings.shape, range) * 100) / 100;
+    settings.height = Math.round((body.height?.forHead(headY, settings.shape) ?? settings.height) * 100) / 100;
+    xrSession?.setHeight(settings.height);
     panel.sync();
     onSetting('height');
     hud.status(`calibrated: ${settings.height.toFixed(2)} m`);

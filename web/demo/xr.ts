@@ -29,6 +29,8 @@ export interface XrSession {
   readonly supported: Readonly<Record<XrMode, boolean>>;
   /** Reads the viewer and hand poses of this XR frame in the local-floor space; null outside a session. */
   read(frame: XRFrame | undefined): XrFeed | null;
+  /** The wearer's standing height (m), which scales the viewer-to-head offset (after a calibration). */
+  setHeight(height: number): void;
   start(mode: XrMode): Promise<void>;
   end(): Promise<void>;
 }
@@ -63,7 +65,8 @@ export async function setupXR(renderer: THREE.WebGLRenderer, buttons: XrButtons,
 
   let session: XRSession | null = null;
   let mode: XrMode | null = null;
-  // Hand poses with the device offset of each input profile applied (the library's table).
+  // The head joint from the viewer (the default viewer offset), hand poses with the device offset of each
+  // input profile applied (the library's table).
   const tracking = new XrTracking();
 
   const onEnd = (): void => {
@@ -101,6 +104,9 @@ export async function setupXR(renderer: THREE.WebGLRenderer, buttons: XrButtons,
       return mode;
     },
     supported,
+    setHeight(height) {
+      tracking.setHeight(height);
+    },
     read(frame) {
       const ref = renderer.xr.getReferenceSpace();
       if (!frame || !session || !ref) return null;

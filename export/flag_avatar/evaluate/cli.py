@@ -23,9 +23,10 @@ from flag_avatar.baselines import train as baseline_store
 from flag_avatar.baselines.nearest import NearestNeighbour
 from flag_avatar.body.kinematics import Kinematics, root_relative
 from flag_avatar.body.load import load_body
+from flag_avatar.body.model import BodyModel
 from flag_avatar.data.dataset import split_sha256
 from flag_avatar.data.split import Split, open_split
-from flag_avatar.evaluate import analyses, hands, methods, paired, planted, plots, report, temporal
+from flag_avatar.evaluate import analyses, device, hands, methods, paired, planted, plots, report, temporal
 from flag_avatar.evaluate.data import select_frames
 from flag_avatar.evaluate.methods import METHOD_ORDER, Prediction
 from flag_avatar.evaluate.metrics import floor_metrics, foot_skating, jitter, mpjpe
@@ -92,6 +93,8 @@ def parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--companion-title", default="Commercial-use model (no CC BY-NC data)")
     p.add_argument("--fit-iterations", type=int, default=LatentFitConfig.iterations, help="latent fit rounds")
+    p.add_argument("--device-frames", type=int, default=16000,
+                   help="frames (in windows) of the device-realistic scenarios (0: skip them)")
     p.add_argument(
         "--report-only",
         action="store_true",
@@ -224,6 +227,21 @@ def _temporal_artifacts(args: argparse.Namespace) -> dict[str, str | None]:
             "temporal_regressor": display(reg) if reg.is_file() else None}
 
 
+def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: Split, train_sha: str,
+            log: Callable[[str], None]) -> dict | None:
+    """The device section (evaluate/device.py) on --device-frames of the split, or None."""
+    if args.device_frames <= 0 or not isinstance(body, BodyModel):
+        return None
+    flag = TemporalFlag.load(args.temporal_checkpoint) if args.temporal_checkpoint.is_file() else None
+    regressor = None
+    if args.temporal_regressor.is_file():
+        reg, meta = temporal_store.load(args.temporal_regressor)
+        regressor = reg if meta.get("train_sha256") == train_sha else None
+    sel = select_frames(full, args.device_frames, args.window, args.seed + 4)
+    return device.device_section(body, model, flag, regressor, full, sel.indices,
+                                 LatentFitConfig(iterations=args.fit_iterations), args.seed, log)
+
+
 def _sum(*xs: Any) -> float | None:
     return None if any(x is None for x in xs) else round(float(sum(xs)), 1)
 
@@ -231,7 +249,7 @@ def _sum(*xs: Any) -> float | None:
 def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
-    stages = tqdm(total=12, desc="evaluate", unit="stage", file=sys.stderr)
+    stages = tqdm(total=13, desc="evaluate", unit="stage", file=sys.stderr)
 
     def stage(name: str, t0: float) -> None:
         timings[name] = round(time.perf_counter() - t0, 2)
@@ -350,6 +368,9 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         model, body, _subset(split, args.opt_frames, args.seed + 3), FitConfig(iterations=args.opt_iters)
     )
     stage("optimisation", t0)
+    t0 = time.perf_counter()
+    device_block = _device(args, body, model, full_split, train_sha, log)
+    stage("device", t0)
 
     t0 = time.perf_counter()
     results = {
@@ -392,6 +413,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
         "optimisation": optim,
         "visibility": visibility,
         "calibration": calib,
+        "device": device_block,
     }
     images = plots.plots(results, {"nll": nll_raw, "calibration": calib_raw, "feet": strip}, args.img_dir)
     results["timing_s"] = {**timings, "total": round(time.perf_counter() - t_start, 2)}

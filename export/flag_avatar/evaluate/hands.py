@@ -19,7 +19,7 @@ from flag_avatar.evaluate.methods import Prediction, flag_latent_mu
 from flag_avatar.hands.ik import reach_wrists
 from flag_avatar.hands.latent_fit import RESIDUAL_ROWS, LatentFitConfig, fit_latent
 from flag_avatar.hands.one_euro import OneEuroParams, one_euro_step
-from flag_avatar.model.surface import FlagModel, full_visibility
+from flag_avatar.model.surface import FlagModel, full_visibility, visible_obs
 
 FPS = 30.0  # the dataset's frame rate (metrics.jitter)
 
@@ -49,10 +49,12 @@ def _run_start(split: Split, idx: np.ndarray) -> Tensor:
     return torch.as_tensor(first)
 
 
-def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: LatentFitConfig) -> Tensor:
-    """(N,66) poses of the latent fit, each frame warm-started from its predecessor's z and damping."""
+def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: LatentFitConfig,
+                      vis: Tensor | None = None) -> Tensor:
+    """(N,66) poses of the latent fit, each frame warm-started from its predecessor's z and damping;
+    `vis` (N,2) the tracked hands (default both)."""
     n = len(split)
-    vis = full_visibility(n)
+    vis = full_visibility(n) if vis is None else vis
     with torch.no_grad():
         mu, log_sigma = (t.double() for t in flag_latent_mu(model, split, vis))
         rest = body.rest_joints(split.betas).double()
@@ -72,7 +74,7 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
         z0 = torch.where(first[:, None], mu[idx], z[prev])
         d0 = torch.where(first, torch.full_like(damping[idx], cfg.damping), damping[prev])
         a0 = torch.where(first, torch.full_like(age[idx], -1), age[prev])
-        obs, betas, v = split.obs[idx], split.betas[idx], vis[idx]
+        obs, betas, v = visible_obs(split.obs[idx], vis[idx]), split.betas[idx], vis[idx]
 
         def decode(rows: Tensor, obs: Tensor = obs, betas: Tensor = betas, v: Tensor = v) -> Tensor:
             b, k, d = rows.shape
@@ -88,15 +90,16 @@ def fit_latent_stream(model: FlagModel, body: Kinematics, split: Split, cfg: Lat
     return pose.float()
 
 
-def ik_on(body: Kinematics, split: Split, pose: Tensor) -> Tensor:
-    """Arm IK onto the observed wrists (head-aligned, as the library places the body under the head)."""
+def ik_on(body: Kinematics, split: Split, pose: Tensor, vis: Tensor | None = None) -> Tensor:
+    """Arm IK onto the observed wrists (head-aligned, as the library places the body under the head), the
+    tracked ones (`vis` (N,2), default both)."""
     with torch.no_grad():
         joints, _ = fk(body, split.betas, pose)
         rest = body.rest_joints(split.betas)
     shift = split.obs[:, 0, 6:9] - joints[:, HEAD]
     goal_pos = split.obs[:, 1:, 6:9] - shift[:, None]
     goal_rot = R.rot6d_to_matrix(split.obs[:, 1:, :6])
-    out, _ = reach_wrists(rest, pose, goal_pos, goal_rot, full_visibility(len(split)))
+    out, _ = reach_wrists(rest, pose, goal_pos, goal_rot, full_visibility(len(split)) if vis is None else vis)
     return out.float()
 
 

@@ -16,7 +16,8 @@ PLOTS = ("optimisation", "calibration", "nll", "per_joint")
 
 def plot_paths(img_dir: Path) -> dict[str, Path]:
     """Where `plots` writes each figure."""
-    return {**{k: img_dir / f"results_{k}.png" for k in PLOTS}, "feet": img_dir / "feet-planted.png"}
+    return {**{k: img_dir / f"results_{k}.png" for k in PLOTS}, "feet": img_dir / "feet-planted.png",
+            "device": img_dir / "results_device.png"}
 
 
 def _pyplot() -> Any:
@@ -166,6 +167,25 @@ def feet_plot(strip: dict, path: Path) -> None:
     plt.close(fig)
 
 
+def device_plot(sweep: dict, path: Path) -> None:
+    """Full-body MPJPE and true hand error against the tracking noise and the controllers' hold error."""
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(8.4, 3.4), sharey=True)
+    for ax, key, label in ((axes[0], "noise_mm", "tracking noise (mm, per axis)"),
+                           (axes[1], "hold_cm", "controller hold error (cm, per axis)")):
+        xs = [float(k) for k in sweep[key]]
+        for col, name in (("mpjpe_full_cm", "full-body MPJPE"),
+                          ("hand_error_true_cm", "hand error (true wrist)")):
+            ax.plot(xs, [r[col] for r in sweep[key].values()], "o-", label=name)
+        ax.set_xlabel(label)
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("cm")
+    axes[0].legend()
+    fig.suptitle(f"{sweep['method']} on the controllers scenario, one perturbation varied")
+    _save_fig(fig, path)
+    plt.close(fig)
+
+
 def plots(results: dict, raw: dict, img_dir: Path) -> dict[str, Path]:
     out = plot_paths(img_dir)
     optimisation_plot(results, out["optimisation"])
@@ -176,4 +196,9 @@ def plots(results: dict, raw: dict, img_dir: Path) -> dict[str, Path]:
         feet_plot(raw["feet"], out["feet"])
     else:
         del out["feet"]
+    sweep = (results.get("device") or {}).get("sweep")
+    if sweep:
+        device_plot(sweep, out["device"])
+    else:
+        del out["device"]
     return out

@@ -375,6 +375,48 @@ def _visibility_section(results: dict) -> list[str]:
     return L
 
 
+def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[str]:
+    """The shipped streaming configurations on device-realistic input."""
+    dev = results.get("device")
+    if not dev:
+        return []
+    L = [
+        "## Device-realistic input",
+        "",
+        "The rows above read ideal input: the head and wrist joints of the mocap body, exact, with the true "
+        "body shape. Here the same test clips reach the models the way a headset delivers them "
+        "(`flag_avatar.device.generator`, seeded): the WebXR viewer at the body's eye midpoint; Quest-style "
+        "controllers through the inverse of the library's grip table, each clip held a little off (1.5 cm "
+        "per axis and 5 degrees); or hand-tracking wrists that vanish outside the cameras' view; tracking "
+        "noise (head 1 mm, hands 2 mm, 0.5 degrees; hand tracking 5 mm and 2 degrees) at 72 or 90 Hz with "
+        "1 ms of timestamp jitter; and the body calibrated from the standing viewer height, not the true "
+        "shape. The library's default viewer-to-head offset is applied (`*_no_offset`: the viewer taken "
+        "as the head joint, as the library did before). The shipped sets were trained on ideal input: "
+        "these are the figures before any training for devices. `library_stream` is the default set with "
+        "the stream fit (fit: 'latent+ik'). Hand error: to the hands the library was given (the "
+        "IK reaches them) and to the true wrists (where the hands really are); visible: over tracked hands.",
+        "",
+        f"{dev['frames']} frames in windows of the test split, seed {dev['seed']}.",
+        "",
+        "| scenario | method | full | upper | lower | hand (given) | hand (true) | hand (tracked) | jitter "
+        "m/s² | hands tracked |",
+        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: | ---: |",
+    ]
+    for name, sc in dev["scenarios"].items():
+        share = "/".join(f"{100 * v:.0f}%" for v in sc["hands_tracked_share"])
+        for m, r in sc["methods"].items():
+            L.append(f"| {name} | `{m}` | {fmt(r['mpjpe_full_cm'])} | {fmt(r['mpjpe_upper_cm'])} | "
+                     f"{fmt(r['mpjpe_lower_cm'])} | {fmt(r['hand_error_cm'])} | "
+                     f"{fmt(r['hand_error_true_cm'])} | "
+                     f"{fmt(r.get('hand_error_visible_cm'))} | {fmt(r['jitter'], 2)} | {share} |")
+    L.append("")
+    if "device" in images:
+        L += [f"![robustness sweep]({_rel(images['device'], path)})", "",
+              "The sweep varies one perturbation of the controllers scenario at a time (noise on head and "
+              "hands alike; the hold error per axis).", ""]
+    return L
+
+
 def _calibration_section(results: dict, images: dict[str, Path], path: Path) -> list[str]:
     """Whether Sigma_H tracks the error."""
     L: list[str] = []
@@ -445,6 +487,7 @@ def write_markdown(path: Path, results: dict, images: dict[str, Path],
         *_latent_section(results),
         *_optimisation_section(results, images, path),
         *_visibility_section(results),
+        *_device_section(results, images, path),
         *_calibration_section(results, images, path),
         *(extra or []),
         *_discussion_section(results),

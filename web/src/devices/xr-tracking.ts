@@ -1,5 +1,6 @@
-// The WebXR adapter: one XRFrame's viewer and hands as a TrackingInput, with each hand's device offset
-// (controller grip or hand-tracking wrist) chosen from its input profiles and applied. Typed
+// The WebXR adapter: one XRFrame's viewer and hands as a TrackingInput, the viewer moved to the head joint
+// (viewer-offset.ts) and each hand's device offset (controller grip or hand-tracking wrist) chosen from its
+// input profiles and applied. Typed
 // structurally so the library needs no WebXR type package.
 import { describe, FlagInputError } from '../errors/index.js';
 import { type DeviceOffset, readQuaternion, readVec3, type TrackingInput } from '../input/index.js';
@@ -7,6 +8,7 @@ import { matrixToQuaternion } from '../math/rotations.js';
 import { quatMultiply, quatRotate } from '../math/quat.js';
 import type { Handedness } from './profiles.js';
 import { type DeviceOffsetOverrides, type HandSpace, selectHandOffset } from './select.js';
+import { VIEWER_REFERENCE_HEIGHT, viewerOffset } from './viewer-offset.js';
 
 interface XrVec { readonly x: number; readonly y: number; readonly z: number }
 interface XrQuat extends XrVec { readonly w: number }
@@ -32,6 +34,14 @@ export interface XrFrameLike {
 export interface XrTrackingOptions {
   /** Offsets per profile id (or 'wrist' for hand tracking), replacing the built-in table's. */
   readonly offsets?: DeviceOffsetOverrides;
+  /**
+   * Viewer-to-head-joint offset in viewer coordinates: the head joint is below and behind the eyes.
+   * Default: viewerOffset(height), the shipped body's scaled with `height`. null: the viewer is taken as
+   * the head joint.
+   */
+  readonly viewerOffset?: DeviceOffset | null;
+  /** The wearer's standing height (m), which scales the default viewer offset (see HeightCalibration). Default the shipped body's, 1.70 m. */
+  readonly height?: number;
   /** Use a hand-tracking wrist joint over a controller grip when both exist. Default true. */
   readonly preferHandTracking?: boolean;
 }
@@ -50,8 +60,10 @@ export interface RigidPose {
 }
 
 export interface XrTrackingFrame {
-  /** Ready for FlagAvatar.solve() with the default 'webxr' input convention; a lost hand is null. */
+  /** Ready for FlagAvatar.solve() with the default 'webxr' input convention (the head is the head joint, the viewer offset applied); a lost hand is null. */
   readonly input: TrackingInput & { readonly head: RigidPose; readonly leftHand: RigidPose | null; readonly rightHand: RigidPose | null };
+  /** The viewer pose as WebXR gave it (between the eyes), e.g. for HeightCalibration. */
+  readonly viewer: RigidPose;
   /** `XRFrame.predictedDisplayTime`, or performance.now() where the frame has none, ms. */
   readonly time: number;
   readonly sources: { readonly left: XrHandSource | null; readonly right: XrHandSource | null };
@@ -62,11 +74,31 @@ type Pose = RigidPose;
 export class XrTracking {
   private readonly overrides: DeviceOffsetOverrides;
   private readonly preferHands: boolean;
+  private readonly customViewer: DeviceOffset | null | undefined;
+  private viewer: DeviceOffset | null;
+  private standing = VIEWER_REFERENCE_HEIGHT;
 
   constructor(options: XrTrackingOptions = {}) {
     if (typeof options !== 'object' || options === null) throw new FlagInputError('options', `expected an object, got ${describe(options)}`);
     this.overrides = validateOverrides(options.offsets ?? {});
     this.preferHands = options.preferHandTracking ?? true;
+    const v = options.viewerOffset;
+    if (v !== undefined && v !== null) validateOffset(v, 'options.viewerOffset');
+    this.customViewer = v;
+    this.viewer = v === undefined ? viewerOffset() : v;
+    if (options.height !== undefined) this.setHeight(options.height, 'options.height');
+  }
+
+  /** The standing height (m) the default viewer offset scales with, e.g. a HeightCalibration's. */
+  get height(): number {
+    return this.standing;
+  }
+
+  /** Sets the standing height (m) the default viewer offset scales with; a custom offset stays as given. */
+  setHeight(height: number, field = 'height'): void {
+    if (typeof height !== 'number' || !(height > 0.5 && height < 2.5)) throw new FlagInputError(field, `expected a standing height in metres (0.5, 2.5), got ${describe(height)}`);
+    this.standing = height;
+    if (this.customViewer === undefined) this.viewer = viewerOffset(height);
   }
 
   /** Reads `frame` in `referenceSpace` (e.g. 'local-floor'); null while the viewer pose is unknown. */
@@ -84,8 +116,10 @@ export class XrTracking {
       sources[hand] = read.source;
     }
     const time = typeof frame.predictedDisplayTime === 'number' ? frame.predictedDisplayTime : performance.now();
+    const view = toPose(viewer);
     return {
-      input: { head: toPose(viewer), leftHand: hands.left, rightHand: hands.right },
+      input: { head: this.viewer ? applyOffset(view, this.viewer) : view, leftHand: hands.left, rightHand: hands.right },
+      viewer: view,
       time,
       sources,
     };
@@ -138,14 +172,16 @@ function quat(q: NonNullable<DeviceOffset['quaternion']>): number[] {
   return Array.from(out);
 }
 
+function validateOffset(off: unknown, field: string): void {
+  if (typeof off !== 'object' || off === null) throw new FlagInputError(field, `expected { position?, quaternion? }, got ${describe(off)}`);
+  const r = off as DeviceOffset;
+  if (r.position !== undefined) readVec3(r.position, `${field}.position`, new Float64Array(3), 10);
+  if (r.quaternion !== undefined) readQuaternion(r.quaternion, `${field}.quaternion`, new Float64Array(9));
+}
+
 function validateOverrides(o: DeviceOffsetOverrides): DeviceOffsetOverrides {
   if (typeof o !== 'object' || o === null) throw new FlagInputError('options.offsets', `expected an object keyed by profile id, got ${describe(o)}`);
-  const check = (off: unknown, field: string): void => {
-    if (typeof off !== 'object' || off === null) throw new FlagInputError(field, `expected { position?, quaternion? }, got ${describe(off)}`);
-    const r = off as DeviceOffset;
-    if (r.position !== undefined) readVec3(r.position, `${field}.position`, new Float64Array(3), 10);
-    if (r.quaternion !== undefined) readQuaternion(r.quaternion, `${field}.quaternion`, new Float64Array(9));
-  };
+  const check = validateOffset;
   for (const [id, entry] of Object.entries(o)) {
     const field = `options.offsets[${JSON.stringify(id)}]`;
     if (typeof entry !== 'object' || entry === null) throw new FlagInputError(field, `expected an offset or { left, right }, got ${describe(entry)}`);

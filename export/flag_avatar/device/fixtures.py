@@ -1,0 +1,56 @@
+"""Golden vectors of the device conventions, shared with the TypeScript suite (tests/fixtures/device.json):
+the default viewer offset against the shipped body's eyes, the grip offsets, and the height calibration.
+
+    python -m flag_avatar.device.fixtures
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from flag_avatar.body.model import BodyModel
+from flag_avatar.device.calibration import betas_for_height, height_for_viewer, height_mapping
+from flag_avatar.device.eyes import eye_offsets
+from flag_avatar.device.xr import (
+    GRIP_GEOMETRY,
+    VIEWER_REFERENCE_HEIGHT,
+    VIEWER_TO_HEAD,
+    WEBXR_ROTATIONS,
+    grip_offset,
+)
+from flag_avatar.fixtures import write_json
+from flag_avatar.paths import ROOT
+
+BODY = ROOT / "public" / "models" / "body.bin"
+
+
+def device_vectors(body: BodyModel) -> dict:
+    h0, coef = height_mapping(body)
+    bodies = []
+    for b0 in (-2.0, -1.0, 0.0, 1.0, 2.0):
+        betas = torch.zeros(1, 10, dtype=torch.float64)
+        betas[0, 0] = b0
+        eyes = eye_offsets(body, betas)[0].numpy()
+        bodies.append({"betas": betas[0].tolist(), "height": h0 + float(coef[0]) * b0,
+                       "viewer_to_head": (WEBXR_ROTATIONS["head"] @ -eyes).tolist()})
+    grips = {name: {hand: {"rotation": grip_offset(g, hand)[0].reshape(-1).tolist(),
+                           "position": grip_offset(g, hand)[1].tolist()} for hand in ("left", "right")}
+             for name, g in GRIP_GEOMETRY.items()}
+    calibration = []
+    for viewer_y, shape in ((1.45, None), (1.62, None), (1.78, [0.5, -0.3]), (0.8, None), (2.6, None)):
+        given = None if shape is None else np.array(shape)
+        h = height_for_viewer(body, viewer_y, given)
+        calibration.append({"viewer_y": viewer_y, "shape": shape, "height": h,
+                            "betas": betas_for_height(body, h, given).tolist()})
+    return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",
+            "viewer_to_head": VIEWER_TO_HEAD.tolist(), "reference_height": VIEWER_REFERENCE_HEIGHT,
+            "bodies": bodies, "grips": grips, "calibration": calibration}
+
+
+def main() -> None:
+    print(write_json("device.json", device_vectors(BodyModel.load(BODY))))
+
+
+if __name__ == "__main__":
+    main()

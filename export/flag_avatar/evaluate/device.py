@@ -1,0 +1,115 @@
+"""The evaluation's `device` section: the shipped streaming configurations on device-realistic input
+(flag_avatar.device.generator): `ideal` (today's protocol), `controllers` (Quest-style controllers, the
+viewer at the eyes, the body calibrated from the standing height) and `hand_tracking` (wrists that drop
+out of the cameras' view), each also without the library's default viewer offset (`*_no_offset`, the
+viewer taken as the head joint, as the library did before it had one).
+
+Rows: `flag_temporal_mu`, `library_stream` (the default set with the library's stream fit, fit:
+'latent+ik': the latent fit warm-started frame to frame, then the arm IK; hidden hands are neither fitted
+nor reached) and `temporal_regressor`. MPJPE full/upper/lower as the main table; `hand_error_cm` against
+the hands the library was given (the tracked ones), `hand_error_true_cm` against the true wrists (every
+frame: where the user's hands really are), jitter on the world joints."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import asdict, replace
+
+import numpy as np
+import torch
+
+from flag_avatar.baselines.temporal import TemporalRegressor
+from flag_avatar.body.kinematics import head_aligned
+from flag_avatar.body.model import BodyModel
+from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
+from flag_avatar.data.split import Split
+from flag_avatar.device.generator import CONTROLLERS, HAND_TRACKING, IDEAL, Scenario, device_split
+from flag_avatar.evaluate import hands, methods, temporal
+from flag_avatar.evaluate.methods import joints_of
+from flag_avatar.hands.latent_fit import LatentFitConfig
+from flag_avatar.model.flag import FlagModel as TemporalFlag
+from flag_avatar.model.surface import FlagModel
+
+SCENARIOS: tuple[Scenario, ...] = (
+    IDEAL,
+    CONTROLLERS,
+    replace(CONTROLLERS, name="controllers_no_offset", offset="none"),
+    HAND_TRACKING,
+    replace(HAND_TRACKING, name="hand_tracking_no_offset", offset="none"),
+)
+# The robustness sweep: the controllers scenario with one perturbation varied, the others as there.
+NOISE_MM = (0.0, 2.0, 5.0, 10.0)  # tracking noise of the head and the hands
+HOLD_CM = (0.0, 2.0, 5.0)  # per-clip hold error of the controllers
+COLUMNS = ("mpjpe_full_cm", "mpjpe_upper_cm", "mpjpe_lower_cm", "hand_error_cm", "jitter")
+
+
+def _row(body: BodyModel, split: Split, pose: torch.Tensor, vis: torch.Tensor, true_wrists: torch.Tensor,
+         seconds: float) -> dict:
+    row, _ = methods.score_with_frames(body, split, pose, vis)
+    out = {c: row[c] for c in COLUMNS}
+    placed = head_aligned(joints_of(body, split.betas, pose), split.obs)
+    wrists = placed[:, [LEFT_WRIST, RIGHT_WRIST]]
+    out["hand_error_true_cm"] = 100 * float((wrists - true_wrists).norm(dim=-1).mean())
+    if "hand_error_visible_cm" in row:
+        out["hand_error_visible_cm"] = row["hand_error_visible_cm"]
+    out["ms_per_frame"] = 1000 * seconds / len(split)
+    return out
+
+
+def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFlag | None,
+                   regressor: TemporalRegressor | None, full: Split, indices: np.ndarray,
+                   fit: LatentFitConfig, seed: int = 0, log: Callable[[str], None] = print) -> dict:
+    """Every scenario's rows on the frames `indices` of `full` (windows and the fit's warm start from the
+    whole split), each scenario's observations drawn with `seed`."""
+    out: dict = {"seed": seed, "frames": int(len(indices)), "scenarios": {}}
+    for k, sc in enumerate(SCENARIOS):
+        t0 = time.perf_counter()
+        dev = device_split(full, body, sc, seed + k)
+        split, vis_all = dev.split.take(indices), dev.visible
+        vis = vis_all[torch.as_tensor(indices)]
+        truth = dev.true_wrists[torch.as_tensor(indices)]
+        rows: dict[str, dict] = {}
+        if temporal_flag is not None:
+            p = temporal.predict_flag_temporal(temporal_flag, dev.split, split, indices, visible=vis_all)
+            rows["flag_temporal_mu"] = _row(body, split, p.pose, vis, truth, p.seconds)
+        t1 = time.perf_counter()
+        fitted = hands.fit_latent_stream(model, body, split, fit, vis)
+        stream = hands.ik_on(body, split, fitted, vis)
+        rows["library_stream"] = _row(body, split, stream, vis, truth, time.perf_counter() - t1)
+        if regressor is not None:
+            p = temporal.predict_temporal_regressor(regressor, dev.split, split, indices, visible=vis_all)
+            rows["temporal_regressor"] = _row(body, split, p.pose, vis, truth, p.seconds)
+        h = dev.height[indices]
+        out["scenarios"][sc.name] = {
+            "scenario": {k2: (list(v) if isinstance(v, tuple) else v) for k2, v in asdict(sc).items()},
+            "hands_tracked_share": [float(v) for v in vis.mean(0)],
+            "calibrated_height_m": None if np.isnan(h).all() else float(np.nanmean(h)),
+            "methods": rows,
+        }
+        scores = ", ".join(f"{m} {r['mpjpe_full_cm']:.3f}" for m, r in rows.items())
+        log(f"device {sc.name}: {scores} ({time.perf_counter() - t0:.0f} s)")
+    if temporal_flag is not None:
+        out["sweep"] = robustness_sweep(body, temporal_flag, full, indices, seed)
+    return out
+
+
+def robustness_sweep(body: BodyModel, temporal_flag: TemporalFlag, full: Split, indices: np.ndarray,
+                     seed: int) -> dict:
+    """flag_temporal_mu's full-body MPJPE and true hand error on the controllers scenario as the tracking
+    noise (NOISE_MM, head and hands alike) or the hold error (HOLD_CM) grows, the rest as there."""
+    def score(sc: Scenario) -> dict:
+        dev = device_split(full, body, sc, seed)
+        split = dev.split.take(indices)
+        p = temporal.predict_flag_temporal(temporal_flag, dev.split, split, indices, visible=dev.visible)
+        r = _row(body, split, p.pose, dev.visible[torch.as_tensor(indices)],
+                 dev.true_wrists[torch.as_tensor(indices)], p.seconds)
+        return {"mpjpe_full_cm": r["mpjpe_full_cm"], "hand_error_true_cm": r["hand_error_true_cm"],
+                "jitter": r["jitter"]}
+
+    return {
+        "method": "flag_temporal_mu",
+        "noise_mm": {f"{v:g}": score(replace(CONTROLLERS, head_noise_mm=v, hand_noise_mm=v))
+                     for v in NOISE_MM},
+        "hold_cm": {f"{v:g}": score(replace(CONTROLLERS, hold_cm=v)) for v in HOLD_CM},
+    }

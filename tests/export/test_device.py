@@ -1,0 +1,175 @@
+"""Device-realistic observations (flag_avatar.device): the generator's geometry against the library's
+conventions, its randomness, the hand-tracking field of view, the height calibration, and the evaluation's
+device section on a small split of the shipped body."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import torch
+from flag_avatar.body.model import BodyModel
+from flag_avatar.body.skeleton import HEAD
+from flag_avatar.data.split import open_split
+from flag_avatar.device.calibration import (
+    betas_for_height,
+    height_for_viewer,
+    height_mapping,
+)
+from flag_avatar.device.eyes import eye_offsets
+from flag_avatar.device.generator import CONTROLLERS, HAND_TRACKING, IDEAL, device_split
+from flag_avatar.device.xr import (
+    VIEWER_REFERENCE_HEIGHT,
+    VIEWER_TO_HEAD,
+    WEBXR_ROTATIONS,
+    viewer_to_head,
+)
+from flag_avatar.evaluate.synthetic import make_split
+from flag_avatar.paths import ROOT
+
+BODY = ROOT / "public" / "models" / "body.bin"
+EXACT = replace(CONTROLLERS, body="true", hold_cm=0.0, hold_deg=0.0, head_noise_mm=0.0, hand_noise_mm=0.0,
+                noise_deg=0.0, rate_hz=0.0)
+
+
+@pytest.fixture(scope="module")
+def body():
+    return BodyModel.load(BODY)
+
+
+@pytest.fixture(scope="module")
+def split(body, tmp_path_factory):
+    path = tmp_path_factory.mktemp("device") / "val.npz"
+    np.savez(path, **make_split(body, 4, 90, seed=3))
+    # The synthetic frames keep the head's yaw: put them in the canonical frame the library derives.
+    return device_split(open_split(path.parent, "val"), body, IDEAL).split
+
+
+def test_the_default_viewer_offset_is_the_shipped_bodys_eyes(body):
+    eyes = eye_offsets(body, torch.zeros(1, 10))[0].numpy()
+    # In viewer coordinates: the head joint below and behind the eyes.
+    np.testing.assert_allclose(WEBXR_ROTATIONS["head"] @ -eyes, VIEWER_TO_HEAD, atol=1e-4)
+    h0, _ = height_mapping(body)
+    assert abs(h0 - VIEWER_REFERENCE_HEIGHT) < 1e-4
+    # Scaled with the height, it stays within 5 mm of the eyes of bodies from 1.49 to 1.90 m.
+    for b0 in (-2.0, -1.0, 1.0, 2.0):
+        betas = torch.zeros(1, 10)
+        betas[0, 0] = b0
+        h = h0 + height_mapping(body)[1][0] * b0
+        e = eye_offsets(body, betas)[0].numpy()
+        assert np.abs(WEBXR_ROTATIONS["head"] @ -e - viewer_to_head(h)).max() < 0.005
+
+
+def test_the_ideal_scenario_is_the_split_itself(body, split):
+    d = device_split(split, body, IDEAL)
+    torch.testing.assert_close(d.split.obs, split.obs, atol=1e-6, rtol=0)
+    torch.testing.assert_close(d.split.joints, split.joints, atol=1e-6, rtol=0)
+    assert bool((d.visible == 1).all())
+
+
+def test_grips_through_the_library_give_back_the_wrists_and_the_offset_the_head(body, split):
+    d = device_split(split, body, EXACT)
+    world = split.to_world(split.obs[:, :, 6:9])
+    got = d.split.to_world(d.split.obs[:, :, 6:9])
+    # The grip table's inverse, then the library's grip offset: the wrist joints exactly.
+    torch.testing.assert_close(got[:, 1:], world[:, 1:], atol=1e-5, rtol=0)
+    torch.testing.assert_close(d.split.obs[:, 1:, :6], split.obs[:, 1:, :6], atol=1e-5, rtol=0)
+    # The viewer at the eyes, the default offset back to the head joint: within the error of scaling one
+    # offset by the height (these bodies vary all ten betas).
+    assert float((got[:, 0] - world[:, 0]).norm(dim=-1).max()) < 0.01
+    bare = device_split(split, body, replace(EXACT, offset="none"))
+    off = bare.split.to_world(bare.split.obs[:, :, 6:9])[:, 0] - world[:, 0]
+    assert 0.08 < float(off.norm(dim=-1).mean()) < 0.10  # the eyes are 9 cm from the head joint
+    # The ground truth is in the derived head's canonical frame: re-placing it at that head changes nothing.
+    torch.testing.assert_close(d.split.joints[:, HEAD], d.split.obs[:, 0, 6:9], atol=0.01, rtol=0)
+
+
+def test_the_same_seed_draws_the_same_devices(body, split):
+    a, b = device_split(split, body, CONTROLLERS, 5), device_split(split, body, CONTROLLERS, 5)
+    c = device_split(split, body, CONTROLLERS, 6)
+    assert torch.equal(a.split.obs, b.split.obs)
+    assert not torch.equal(a.split.obs, c.split.obs)
+    # Hold errors of a few centimetres, noise of millimetres.
+    err = (a.split.obs[:, 1:, 6:9] - a.true_wrists).norm(dim=-1)
+    assert 0.005 < float(err.mean()) < 0.06
+
+
+def test_hand_tracking_loses_a_hand_out_of_the_cameras_view(body, split):
+    share = float(device_split(split, body, HAND_TRACKING).visible.mean())
+    assert 0.0 < share < 1.0  # the synthetic arms hang low: in view some of the time
+    assert float(device_split(split, body, replace(HAND_TRACKING, fov_deg=(179.0, 179.0))).visible.mean()) > share
+    assert bool((device_split(split, body, replace(HAND_TRACKING, fov_deg=(1.0, 1.0))).visible == 0).all())
+
+
+def test_height_calibration_finds_the_height_whose_eyes_are_at_the_viewer(body):
+    h0, coef = height_mapping(body)
+    for h in (1.55, 1.7, 1.85):
+        betas = torch.as_tensor(betas_for_height(body, h), dtype=torch.float32)[None]
+        assert abs(h0 + float(coef @ betas[0].double().numpy()) - h) < 1e-6
+        eyes = float(body.rest_joints(betas)[0, HEAD, 1]) - viewer_to_head(h)[1]
+        assert abs(height_for_viewer(body, eyes) - h) < 1e-4
+    lo = height_for_viewer(body, 0.5)
+    assert abs(lo - (h0 - 3 * abs(coef[0]))) < 1e-9  # clamped to the range the betas reach
+
+
+def test_calibrated_bodies_come_from_the_viewer_height(body, split):
+    d = device_split(split, body, replace(EXACT, body="calibrated", offset="none"))
+    viewer_y = (d.split.obs[:, 0, 7] + d.split.origin[:, 1] - split.origin[:, 1]).numpy()  # the bare viewer
+    for c in np.unique(split.clip_id):
+        rows = np.flatnonzero(split.clip_id == c)
+        expected = height_for_viewer(body, float(np.percentile(viewer_y[rows], 90)))
+        np.testing.assert_allclose(d.height[rows], expected, atol=1e-6)
+        np.testing.assert_allclose(d.split.betas[rows].numpy(), np.tile(betas_for_height(body, expected), (len(rows), 1)),
+                                   atol=1e-6)
+
+
+def test_the_stored_golden_vectors_are_current(body):
+    import json
+
+    from flag_avatar.device.fixtures import device_vectors
+    from flag_avatar.fixtures import FIXTURES
+
+    stored = json.loads((FIXTURES / "device.json").read_text())
+    fresh = json.loads(json.dumps(device_vectors(body)))
+    assert stored.keys() == fresh.keys()
+    for key in ("viewer_to_head", "reference_height", "bodies", "grips", "calibration"):
+        np.testing.assert_allclose(np.asarray(_flat(stored[key])), np.asarray(_flat(fresh[key])), atol=1e-9,
+                                   err_msg=key)
+
+
+def _flat(x):
+    if isinstance(x, dict):
+        return [v for k in sorted(x) for v in _flat(x[k])]
+    if isinstance(x, list):
+        return [v for item in x for v in _flat(item)]
+    return [] if x is None else [float(x)]
+
+
+def test_the_device_section_scores_the_shipped_sets_on_each_scenario(body, split):
+    from flag_avatar.baselines import temporal as temporal_store
+    from flag_avatar.evaluate import methods, temporal
+    from flag_avatar.evaluate.device import SCENARIOS, device_section
+    from flag_avatar.hands.latent_fit import LatentFitConfig
+    from flag_avatar.model.flag import FlagModel as TemporalFlag
+    from flag_avatar.model.surface import load_flag
+
+    weights = ROOT / "export" / "weights"
+    model, flag = load_flag(weights / "flag.pt"), TemporalFlag.load(weights / "flag-temporal.pt")
+    regressor = temporal_store.load(weights / "temporal-regressor.pt")[0]
+    indices = np.arange(len(split))[::3]
+    out = device_section(body, model, flag, regressor, split, indices, LatentFitConfig(iterations=2), seed=0,
+                         log=lambda _: None)
+    assert list(out["scenarios"]) == [s.name for s in SCENARIOS]
+    for sc in out["scenarios"].values():
+        assert set(sc["methods"]) == {"flag_temporal_mu", "library_stream", "temporal_regressor"}
+    # The ideal scenario is the evaluation's own protocol: the same figure as scoring the predictions directly.
+    sub = split.take(indices)
+    direct = methods.score(body, sub, temporal.predict_flag_temporal(flag, split, sub, indices).pose)
+    ideal = out["scenarios"]["ideal"]["methods"]["flag_temporal_mu"]
+    assert ideal["mpjpe_full_cm"] == pytest.approx(direct["mpjpe_full_cm"], abs=1e-5)
+    assert ideal["hand_error_true_cm"] == pytest.approx(direct["hand_error_cm"], abs=1e-4)
+    # The library's IK puts the hands on the controllers it was given; hold errors keep them off the truth.
+    lib = out["scenarios"]["controllers"]["methods"]["library_stream"]
+    assert lib["hand_error_cm"] < 1.0 < lib["hand_error_true_cm"]
+    assert set(out["sweep"]["noise_mm"]) == {"0", "2", "5", "10"} and set(out["sweep"]["hold_cm"]) == {"0", "2", "5"}
+    noise = [r["jitter"] for r in out["sweep"]["noise_mm"].values()]
+    assert noise == sorted(noise)  # more noise, more jitter

@@ -1,0 +1,106 @@
+// The device conventions against export/flag_avatar/device (tests/fixtures/device.json): the default viewer
+// offset against the shipped body's eyes, the grip offsets, and the height calibration.
+import { readFileSync } from 'node:fs';
+import { resolve } from 'node:path';
+import { describe, expect, it } from 'vitest';
+import {
+  BodyModel,
+  betasForHeight,
+  FlagInputError,
+  GRIP_GEOMETRY,
+  gripOffset,
+  HeightCalibration,
+  heightForHead,
+  heightForViewer,
+  heightRange,
+  quaternionToMatrix,
+  VIEWER_REFERENCE_HEIGHT,
+  VIEWER_TO_HEAD,
+  viewerOffset,
+} from '../../web/src/index.js';
+
+const root = resolve(import.meta.dirname, '../..');
+interface Fixture {
+  viewer_to_head: number[];
+  reference_height: number;
+  bodies: { betas: number[]; height: number; viewer_to_head: number[] }[];
+  grips: Record<string, Record<'left' | 'right', { rotation: number[]; position: number[] }>>;
+  calibration: { viewer_y: number; shape: number[] | null; height: number; betas: number[] }[];
+}
+const fixture = JSON.parse(readFileSync(resolve(root, 'tests/fixtures/device.json'), 'utf8')) as Fixture;
+const body = BodyModel.fromArrayBuffer(readFileSync(resolve(root, 'public/models/body.bin')), 'body.bin');
+
+describe('device conventions (golden vectors)', () => {
+  it('has the default viewer offset of the Python generator', () => {
+    expect([...VIEWER_TO_HEAD]).toEqual(fixture.viewer_to_head);
+    expect(VIEWER_REFERENCE_HEIGHT).toBe(fixture.reference_height);
+  });
+
+  it('puts the head joint within 5 mm of where the generator eyes put it, scaled with the height', () => {
+    for (const b of fixture.bodies) {
+      const p = viewerOffset(b.height).position as number[];
+      for (let i = 0; i < 3; i++) expect(Math.abs(p[i] - b.viewer_to_head[i])).toBeLessThan(0.005);
+    }
+    // Unscaled, the shortest and tallest bodies would be off by more.
+    const short = fixture.bodies[0];
+    expect(Math.abs((viewerOffset().position as number[])[2] - short.viewer_to_head[2])).toBeGreaterThan(0.01);
+  });
+
+  it('mirrors the grip table the generator inverts', () => {
+    for (const [name, hands] of Object.entries(fixture.grips)) {
+      for (const hand of ['left', 'right'] as const) {
+        const o = gripOffset(GRIP_GEOMETRY[name], hand);
+        const m = new Float64Array(9);
+        quaternionToMatrix(o.quaternion as number[], 0, m, 0);
+        for (let i = 0; i < 9; i++) expect(m[i]).toBeCloseTo(hands[hand].rotation[i], 9);
+        for (let i = 0; i < 3; i++) expect((o.position as number[])[i]).toBeCloseTo(hands[hand].position[i], 12);
+      }
+    }
+  });
+
+  it('calibrates heights and betas as the Python reference does', () => {
+    for (const c of fixture.calibration) {
+      const h = heightForViewer(body, c.viewer_y, c.shape ?? undefined);
+      expect(h).toBeCloseTo(c.height, 6);
+      const betas = betasForHeight(body, h, c.shape ?? undefined);
+      for (let i = 0; i < 10; i++) expect(betas[i]).toBeCloseTo(c.betas[i], 5);
+    }
+  });
+});
+
+describe('HeightCalibration', () => {
+  it('takes the median viewer height over its seconds, then holds the estimate', () => {
+    const cal = new HeightCalibration(body, { seconds: 2 });
+    let est = null;
+    for (let i = 0; i <= 60 && !est; i++) est = cal.add(i === 10 ? 1.2 : 1.62, i * (2000 / 60)); // one glance down
+    expect(est).not.toBeNull();
+    expect(cal.ready).toBe(true);
+    expect(est?.viewerHeight).toBe(1.62);
+    expect(est?.height).toBeCloseTo(heightForViewer(body, 1.62), 9);
+    expect(est?.clamped).toBe(false);
+    expect(cal.add(1.0, 5000)).toBe(est);
+    cal.reset();
+    expect(cal.ready).toBe(false);
+    expect(cal.estimate()).toBeNull();
+  });
+
+  it('clamps to the heights the betas reach and says so', () => {
+    const cal = new HeightCalibration(body, { seconds: 0 });
+    const est = cal.add(0.5, 0);
+    expect(est?.clamped).toBe(true);
+    expect(est?.height).toBe(heightRange(body)[0]);
+  });
+
+  it('finds the head joint height the demo gizmo gives', () => {
+    const betas = betasForHeight(body, 1.8);
+    const headY = body.restJoints(betas, body.createState())[15 * 3 + 1];
+    expect(heightForHead(body, headY)).toBeCloseTo(1.8, 6);
+  });
+
+  it('names what was wrong', () => {
+    expect(() => new HeightCalibration(body, { seconds: -1 })).toThrow(FlagInputError);
+    expect(() => new HeightCalibration(body).add(Number.NaN, 0)).toThrow(/viewerY/);
+    expect(() => betasForHeight(body, 1.7, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10])).toThrow(/shape/);
+    expect(() => heightForViewer(body, Number.POSITIVE_INFINITY)).toThrow(/viewerY/);
+  });
+});
