@@ -240,3 +240,10 @@ def test_repeated_set_options_all_apply(dataset: Path, tmp_path: Path) -> None:
     assert _run(dataset, out, "--stage", "flow", *sets) == 0
     cfg = torch.load(out / "checkpoint.pt", weights_only=False)["config"]["train"]
     assert (cfg["ema"], cfg["flow_steps"]) == (0.9, 12)
+
+
+def test_device_augmentation_trains_with_the_condition_on_a_calibrated_body(dataset: Path, tmp_path: Path) -> None:
+    out = tmp_path / "device"
+    assert _run(dataset, out, "--fk", "body", "--set", "train.aug_device_p=0.5", "train.flow_steps=20",
+                "train.lra_steps=10") == 0
+    assert (out / "model.pt").is_file()

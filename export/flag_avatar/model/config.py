@@ -91,6 +91,11 @@ class TrainConfig:
     hand_drop_main_p: float = 0.15  # the same in the flow and LRA stages (0: both hands always visible)
     aug_mirror_p: float = 0.5  # share of each batch mirrored left/right (flag_avatar.data.augment)
     aug_betas_p: float = 0.3  # share re-posed on freshly sampled betas
+    # Share of each batch given device-realistic input (train/device_augmentation.py: controller hold
+    # errors, the viewer offset's residual, tracking noise, calibrated betas in the condition), and a
+    # factor on the controllers scenario's magnitudes. 0: ideal input only.
+    aug_device_p: float = 0.0
+    aug_device_scale: float = 1.0
     # A training frame is drawn with weight (frames of its source)^-source_balance: 0 draws frames
     # uniformly (the largest source dominates), 1 draws sources uniformly. 0.5 won on validation.
     source_balance: float = 0.5

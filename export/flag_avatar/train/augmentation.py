@@ -10,6 +10,8 @@ from torch import Tensor
 
 from flag_avatar.model.config import TrainConfig
 
+from .device_augmentation import DeviceAugment
+
 
 def hand_drop(b: int, p: float, g: torch.Generator) -> Tensor:
     return (torch.rand(b, 2, generator=g) >= p).float()
@@ -31,14 +33,16 @@ def per_pair(x: Tensor, pairs: bool) -> Tensor:
 
 
 def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
-    """Mirroring and betas resampling from `flag_avatar.data.augment`, applied to random shares of each
-    batch (drawn from the step's generator, so resume stays exact) to whichever dataset fields the batch
-    holds; None without that module."""
+    """Mirroring and betas resampling from `flag_avatar.data.augment`, then (with aug_device_p) the
+    device-realistic input of `device_augmentation`, applied to random shares of each batch (drawn from
+    the step's generator, so resume stays exact) to whichever dataset fields the batch holds; None
+    without that module."""
     try:
         from flag_avatar.data import augment as aug  # noqa: PLC0415 - optional at import time
     except ImportError:
         return None
     reposer = aug.Reposer(body)
+    device_aug = DeviceAugment(body, tc) if tc.aug_device_p > 0 else None
 
     def pick(b: int, p: float, g: torch.Generator, device: torch.device, pairs: bool) -> Tensor:
         return per_pair(torch.rand(b, generator=g) < p, pairs).nonzero().squeeze(1).to(device)
@@ -73,6 +77,8 @@ def make_augment(body: Any, tc: TrainConfig) -> Augment | None:
                 out["win_yaw"] = out["win_yaw"].index_copy(0, idx, -out["win_yaw"][idx])
                 flip = torch.tensor([-1.0, 1.0, 1.0], device=device)
                 out["win_origin"] = out["win_origin"].index_copy(0, idx, out["win_origin"][idx] * flip)
+        if device_aug is not None:
+            out = device_aug(out, g, pick(b, tc.aug_device_p, g, device, pairs))
         return out
 
     return apply

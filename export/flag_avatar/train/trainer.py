@@ -15,7 +15,7 @@ from torch import Tensor
 from tqdm import tqdm
 
 from flag_avatar.body.kinematics import FK, head_aligned
-from flag_avatar.body.skeleton import LEFT_WRIST, NUM_JOINTS, POSE_DIM, RIGHT_WRIST
+from flag_avatar.body.skeleton import LEFT_WRIST, NUM_JOINTS, OBSERVED_JOINTS, POSE_DIM, RIGHT_WRIST
 from flag_avatar.model import Config, FlagModel
 from flag_avatar.model.average import WeightAverage, applied, weight_average
 from flag_avatar.model.curriculum import sample_visible
@@ -62,6 +62,7 @@ class Trainer:
     def __init__(self, cfg: Config, data: Data, out: Path, seed: int, device: torch.device, fk: FK | None,
                  augment: Augment | None, quiet: bool = False) -> None:
         self.cfg, self.data, self.out, self.seed, self.device = cfg, data, out, seed, device
+        self._observed = torch.tensor(OBSERVED_JOINTS, device=device)
         self.fk, self.augment, self.quiet = fk, augment, quiet
         # Frames per second of the batches' pairs of consecutive frames; None: no pairs.
         self.pair_rate = cfg.temporal.rate if cfg.train.w_speed > 0 else None
@@ -405,7 +406,9 @@ class Trainer:
     def _flow_losses(self, batch: dict[str, Tensor], pose: Tensor, vis: Tensor, g: torch.Generator,
                      window: Window | None = None) -> tuple[dict[str, Tensor], Tensor]:
         tc = self.cfg.train
-        ctx = self.model.context(batch["obs"], batch["betas"], vis, self._temporal(window))
+        # The condition's body may be a calibrated guess (device augmentation); the targets are the true one.
+        cond_betas = batch.get("cond_betas", batch["betas"])
+        ctx = self.model.context(batch["obs"], cond_betas, vis, self._temporal(window))
         # Dequantisation: the density is fit to poses blurred by the data's resolution, so dimensions
         # the retargeting leaves nearly constant cannot become needle-sharp.
         noisy = pose + tc.pose_noise * torch.randn(pose.shape, generator=g).to(pose.device)
@@ -426,13 +429,15 @@ class Trainer:
                     g: torch.Generator | None,
                     window: Window | None = None) -> tuple[dict[str, Tensor], Tensor]:
         tc = self.cfg.train
-        feats = joint_features(batch)
+        # The tracked joints' tokens are the observation (the same rows, unless device augmentation moved it).
+        feats = joint_features(batch).index_copy(1, self._observed, batch["obs"])
         visible = per_pair(sample_visible(progress, tc.curriculum_ramp, vis.cpu(), g),
                            self.pair_rate is not None).to(self.device)
         with torch.no_grad():
             temporal = self._temporal(window)
-        out = self.model.lra_forward(feats, visible, batch["betas"], vis, temporal)
-        ctx = self.model.context(batch["obs"], batch["betas"], vis, temporal)
+        cond_betas = batch.get("cond_betas", batch["betas"])
+        out = self.model.lra_forward(feats, visible, cond_betas, vis, temporal)
+        ctx = self.model.context(batch["obs"], cond_betas, vis, temporal)
         with torch.no_grad():
             z_star = self.model.flow(pose, ctx)[0]
         parts = {
