@@ -156,3 +156,19 @@ def test_errors_name_the_field(tmp_path: Path, tree: Path, smplh: Path) -> None:
         P.protocol2_cross("HumanEva", lists)
     with pytest.raises(P.ProtocolError, match=r"^amass: no folder"):
         P.scan_subset(tmp_path, "KIT")
+
+
+def test_protocol2_is_checked_in_as_data():
+    """Both variants of protocol 2 come from lists/protocol2/*.json: the cross variants use protocol 1's
+    subsets whole, each held out once; AGRoL's tests on subsets it never trains on."""
+    import json
+
+    cross = json.loads((P.LISTS / "protocol2" / "cross.json").read_text())["variants"]
+    assert set(cross) == set(P.PROTOCOL1_SUBSETS)
+    for held, v in cross.items():
+        assert v["test"] == [held] and sorted(v["train"] + v["test"]) == sorted(P.PROTOCOL1_SUBSETS)
+        p = P.protocol2_cross(held)
+        assert not set(p.train) & set(p.test)
+    agrol = json.loads((P.LISTS / "protocol2" / "agrol.json").read_text())
+    assert (tuple(agrol["train"]), tuple(agrol["test"])) == (P.AGROL_TRAIN, P.AGROL_TEST)
+    assert len(P.AGROL_TRAIN) == 12 and not set(P.AGROL_TRAIN) & set(P.AGROL_TEST)

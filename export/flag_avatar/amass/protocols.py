@@ -4,11 +4,13 @@
   published per-subset train/test file lists (checked in under `lists/protocol1/`, see
   `lists/SOURCES.md`).
 - `protocol2 --variant cross --test SUBSET`: AvatarPoser's cross-dataset test, training on two of those
-  three subsets and testing on the third, each subset taken whole (its train and test lists together).
+  three subsets and testing on the third, each subset taken whole (its train and test lists together);
+  the variants are data in `lists/protocol2/cross.json`.
 - `protocol2 --variant agrol`: AGRoL's, training on twelve AMASS subsets and testing on Transitions and
   HumanEva, each subset whole: every `*poses*.npz` under the subset's folders, as the list generator in
   `lists/SOURCES.md` writes them. No file list of it is published in the sources we could read, so the
-  lists are made from the user's AMASS tree by that rule (or given with `--lists`).
+  subsets and that rule are the data (`lists/protocol2/agrol.json`) and the lists are made from the
+  user's AMASS tree by it (or given with `--lists`).
 
 A list names files relative to the AMASS root (`CMU/01/01_01_poses.npz`); the `shape.npz` entries
 AvatarPoser's lists carry hold no motion and are skipped, as the papers' loaders skip them.
@@ -18,6 +20,7 @@ Validation, which our training needs and the protocols do not define, is every 2
 
 from __future__ import annotations
 
+import json
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -25,9 +28,10 @@ from flag_avatar.paths import display as _display
 
 LISTS = Path(__file__).resolve().parent / "lists"
 PROTOCOL1_SUBSETS = ("CMU", "BioMotionLab_NTroje", "MPI_HDM05")
-AGROL_TRAIN = ("CMU", "MPI_Limits", "TotalCapture", "Eyes_Japan_Dataset", "KIT", "BioMotionLab_NTroje",
-               "BMLmovi", "EKUT", "ACCAD", "MPI_HDM05", "SFU", "MPI_mosh")
-AGROL_TEST = ("Transitions_mocap", "HumanEva")
+_CROSS = json.loads((LISTS / "protocol2" / "cross.json").read_text())["variants"]
+_AGROL = json.loads((LISTS / "protocol2" / "agrol.json").read_text())
+AGROL_TRAIN: tuple[str, ...] = tuple(_AGROL["train"])
+AGROL_TEST: tuple[str, ...] = tuple(_AGROL["test"])
 VAL_EVERY = 20  # every 20th sorted training file validates
 
 
@@ -111,11 +115,13 @@ def protocol1(lists: Path = LISTS / "protocol1") -> Protocol:
 
 
 def protocol2_cross(test_subset: str, lists: Path = LISTS / "protocol1") -> Protocol:
-    if test_subset not in PROTOCOL1_SUBSETS:
-        raise ProtocolError("test", f"must be one of {', '.join(PROTOCOL1_SUBSETS)}, got {test_subset!r}")
+    if test_subset not in _CROSS:
+        raise ProtocolError("test", f"must be one of {', '.join(_CROSS)}, got {test_subset!r}")
+    variant = _CROSS[test_subset]
     whole = {s: [f for part in subset_lists(s, lists).values() for f in part] for s in PROTOCOL1_SUBSETS}
-    train = [f for s in PROTOCOL1_SUBSETS if s != test_subset for f in whole[s]]
-    return _protocol(f"protocol2-cross-{test_subset}", train, whole[test_subset],
+    train = [f for s in variant["train"] for f in whole[s]]
+    test = [f for s in variant["test"] for f in whole[s]]
+    return _protocol(f"protocol2-cross-{test_subset}", train, test,
                      f"{test_subset} held out whole, subsets as listed in {_display(lists)}")
 
 

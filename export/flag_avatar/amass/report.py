@@ -12,6 +12,8 @@ from flag_avatar.amass.score import METHODS
 HEADERS = {"mpjre": "MPJRE", "mpjpe": "MPJPE", "mpjve": "MPJVE", "jitter": "Jitter", "hand_pe": "Hand PE",
            "upper_pe": "Upper PE", "lower_pe": "Lower PE", "root_pe": "Root PE"}
 QUOTED = "MPJPE as the paper's protocol-1 figure is commonly quoted; not checked against the paper here"
+SAGE_TABLE = ("SAGE's protocol-1 table (Feng et al., CVPR 2024, Tab. 1), as a stored summary of that paper "
+              "quotes it; not checked against the paper here")
 # Protocol 1 figures of the papers. Only what a source we could read gives; None: not verified.
 LITERATURE: dict[str, list[dict[str, Any]]] = {
     "protocol1": [
@@ -19,6 +21,12 @@ LITERATURE: dict[str, list[dict[str, Any]]] = {
         {"method": "AvatarPoser (Jiang et al., ECCV 2022)", "mpjpe": 4.18, "source": QUOTED},
         {"method": "HMD-Poser (Dai et al., CVPR 2024), released checkpoint", "mpjpe": 3.15, "source": QUOTED},
         {"method": "KineST", "mpjpe": 2.86, "source": QUOTED},
+        {"method": "AGRoL, offline (Du et al., CVPR 2023)", "mpjre": 2.66, "mpjpe": 3.71, "lower_pe": 6.84,
+         "jitter": 7.26, "source": SAGE_TABLE},
+        {"method": "AvatarJLM (Zheng et al., NeurIPS 2023)", "mpjre": 2.90, "mpjpe": 3.35, "lower_pe": 6.14,
+         "jitter": 8.39, "source": SAGE_TABLE},
+        {"method": "SAGE (Feng et al., CVPR 2024)", "mpjre": 2.53, "mpjpe": 3.28, "lower_pe": 6.01,
+         "jitter": 6.55, "source": SAGE_TABLE},
     ],
 }
 
