@@ -72,7 +72,10 @@ describe('demo page (WebXR, IWER emulated Quest 3)', () => {
     const before = await settled(page);
     await place(page, 'head', [0.1, 1.45, 0.05]);
     const moved = await settled(page);
-    expect(dist3(moved.targets.head.position, 0, [0.1, 1.45, 0.05])).toBeLessThan(1e-4);
+    // The head joint is the viewer moved by the default viewer offset: 4.1 cm down, 8.1 cm back.
+    const [hx, hy, hz] = moved.targets.head.position;
+    expect(hy).toBeCloseTo(1.45 - 0.0411, 3);
+    expect(Math.hypot(hx - 0.1, hz - 0.05)).toBeCloseTo(0.0812, 3);
     expect(headOffTracker(moved)).toBeLessThan(0.02);
     await page.evaluate(() => {
       const device = window.__flagDemo?.emulator as XRDevice;
@@ -80,7 +83,7 @@ describe('demo page (WebXR, IWER emulated Quest 3)', () => {
     });
     await page.waitForFunction((h) => (window.__flagDemo?.snapshot().settings.height ?? h) < h - 0.05, before.settings.height, { timeout: 20_000 });
     const calibrated = await settled(page);
-    // A 1.45 m head joint belongs to a shorter person than the default 1.72 m.
+    // A 1.41 m head joint belongs to a shorter person than the default 1.72 m.
     expect(calibrated.settings.height).toBeLessThan(1.65);
     expect(calibrated.betas[0]).toBeLessThan(before.betas[0]);
     await page.evaluate(() => (window.__flagDemo?.emulator as XRDevice).controllers.left?.updateButtonValue('squeeze', 0));
@@ -94,7 +97,7 @@ describe('demo page (WebXR, IWER emulated Quest 3)', () => {
     await page.waitForFunction(() => window.__flagDemo?.snapshot().xr.hands.right === 'wrist', undefined, { timeout: 20_000 });
     await place(page, 'hand-right', [0.3, 1.3, -0.3]);
     const a = await settled(page);
-    await place(page, 'hand-right', [0.1, 1.6, -0.4]);
+    await place(page, 'hand-right', [0.15, 1.5, -0.3]); // within the reach of the calibrated (shorter) body
     const b = await settled(page);
     expect(b.xr.hands).toEqual({ left: 'wrist', right: 'wrist' });
     expect(dist3(b.targets.rightHand.position, 0, a.targets.rightHand.position)).toBeGreaterThan(0.25);
