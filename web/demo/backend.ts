@@ -74,7 +74,7 @@ export interface DemoBody extends BodyTopology {
     betas(height: number, shape: readonly number[]): Float32Array;
     /** The standing height whose rest head joint is at `headY` (a headset's head joint while standing straight). */
     forHead(headY: number, shape: readonly number[]): number;
-    /** The heights the betas reach. */
+    /** The heights the betas reach, in whole centimetres (the slider's steps). */
     readonly range: [number, number];
   } | null;
 }
@@ -156,6 +156,11 @@ export async function createBackend(modelBaseUrl: string, model: ModelChoice = '
   };
 }
 
+/** The heights the betas reach, rounded inward to whole centimetres (the height slider steps by 1 cm). */
+function sliderRange([lo, hi]: [number, number]): [number, number] {
+  return [Math.ceil(lo * 100) / 100, Math.floor(hi * 100) / 100];
+}
+
 function createBody(bytes: Uint8Array, source: string): DemoBody {
   const model = BodyModel.fromArrayBuffer(bytes, source);
   const asset = readBodyAsset(bytes, source);
@@ -175,7 +180,7 @@ function createBody(bytes: Uint8Array, source: string): DemoBody {
     parents: JOINT_PARENTS,
     heightMapping: mapping ? { h0: mapping.h0, coef: mapping.coef } : null,
     height: mapping
-      ? { betas: (h, shape) => betasForHeight(model, h, shape), forHead: (y, shape) => heightForHead(model, y, shape), range: heightRange(model) }
+      ? { betas: (h, shape) => betasForHeight(model, h, shape), forHead: (y, shape) => heightForHead(model, y, shape), range: sliderRange(heightRange(model)) }
       : null,
     restJoints(betas) {
       return Float32Array.from(model.restJoints(betas, state));
