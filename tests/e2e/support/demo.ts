@@ -1,10 +1,7 @@
 // Helpers for the demo page tests: open it, wait for it, read its canvas pixels.
 import type { Browser, Page } from 'playwright-core';
-import type { ViteDevServer } from 'vite';
-import { afterAll, beforeAll } from 'vitest';
 import type { DemoSnapshot, FlagDemoApi } from '../../../web/demo/hooks.js';
-import { launchChromium } from './browser.js';
-import { startDemoServer } from './server.js';
+import { useDevServer } from './server.js';
 
 export type { DemoSnapshot };
 
@@ -36,18 +33,7 @@ export async function openDemo(browser: Browser, url: string, query = '', viewpo
  * tests (`opened` gets the page and the server's URL), and closes both after them.
  */
 export function useDemoPage(query: string, opened: (demo: OpenedDemo & { url: string }) => void): void {
-  let browser: Browser | undefined;
-  let server: ViteDevServer | undefined;
-  beforeAll(async () => {
-    let url: string;
-    ({ server, url } = await startDemoServer());
-    browser = await launchChromium();
-    opened({ ...(await openDemo(browser, url, query)), url });
-  });
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
-  });
+  useDevServer(async (browser, url) => opened({ ...(await openDemo(browser, url, query)), url }));
 }
 
 export function snapshot(page: Page): Promise<DemoSnapshot> {

@@ -18,25 +18,35 @@ export async function startDemoServer(): Promise<{ server: ViteDevServer; url: s
 }
 
 /**
- * In the calling describe: starts the dev server and Chromium and opens one blank-state page on the
- * demo's origin before its tests (`opened` gets the page, the URL and the page errors seen), and closes
- * both after them.
+ * In the calling describe: starts the dev server and Chromium before its tests, runs `opened` with both
+ * (the tests' own set-up: pages to open), and closes both after them.
  */
-export function useDevServerPage(opened: (state: { page: Page; url: string; errors: string[] }) => void): void {
+export function useDevServer(opened: (browser: Browser, url: string) => Promise<void>): void {
   let browser: Browser | undefined;
   let server: ViteDevServer | undefined;
   beforeAll(async () => {
     let url: string;
     ({ server, url } = await startDemoServer());
     browser = await launchChromium();
+    await opened(browser, url);
+  });
+  afterAll(async () => {
+    await browser?.close();
+    await server?.close();
+  });
+}
+
+/**
+ * In the calling describe: starts the dev server and Chromium and opens one blank-state page on the
+ * demo's origin before its tests (`opened` gets the page, the URL and the page errors seen), and closes
+ * both after them.
+ */
+export function useDevServerPage(opened: (state: { page: Page; url: string; errors: string[] }) => void): void {
+  useDevServer(async (browser, url) => {
     const page = await browser.newPage();
     const errors: string[] = [];
     page.on('pageerror', (err) => errors.push(err.message));
     await page.goto(url, { waitUntil: 'load' });
     opened({ page, url, errors });
-  });
-  afterAll(async () => {
-    await browser?.close();
-    await server?.close();
   });
 }
