@@ -66,8 +66,6 @@ export interface DemoBody extends BodyTopology {
   skin(betas: ArrayLike<number>, pose: BodyPose, out: Float32Array, normals?: Float32Array): void;
   /** Forward kinematics without translation: joints (22 x 3) and global rotations (22 row-major 3x3), copies. */
   fk(betas: ArrayLike<number>, worldPose: ArrayLike<number>): { joints: Float64Array; rotations: Float64Array };
-  /** height = h0 + coef . betas, from the asset header (docs/body.md); null without one. */
-  readonly heightMapping: { h0: number; coef: readonly number[] } | null;
   /** The library's height calibration on this body (null without a height mapping). */
   readonly height: {
     /** Betas of a standing height, the other sliders as betas[1..]. */
@@ -178,7 +176,6 @@ function createBody(bytes: Uint8Array, source: string): DemoBody {
     index: model.faces,
     weights,
     parents: JOINT_PARENTS,
-    heightMapping: mapping ? { h0: mapping.h0, coef: mapping.coef } : null,
     height: mapping
       ? { betas: (h, shape) => betasForHeight(model, h, shape), forHead: (y, shape) => heightForHead(model, y, shape), range: sliderRange(heightRange(model)) }
       : null,

@@ -121,11 +121,6 @@ def _sample_back(pos: np.ndarray, rot: np.ndarray, clip: np.ndarray, frame: np.n
     return p, R.quaternion_to_matrix(torch.from_numpy(q)).numpy()
 
 
-def _per_clip(values: np.ndarray, clip: np.ndarray) -> np.ndarray:
-    _, inv = np.unique(clip, return_inverse=True)
-    return values[inv]
-
-
 def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 0) -> DeviceSplit:
     """`split` (whole clips, frames in order) under `scenario`; the same seed gives the same split."""
     if split.yaw is None or split.origin is None:
@@ -172,15 +167,14 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     devices_r = devices_r @ _random_rotations(rng, (n, 3), sc.noise_deg)
 
     # What the library makes of them: the calibrated body, the head joint, the wrists.
-    height = np.full(n, np.nan)
+    heights = np.full(len(ids), np.nan)  # per clip
     if sc.body == "calibrated":
         t = frame / FPS
-        start = _per_clip(np.array([t[clip == c].min() for c in ids]), clip)
+        start = np.array([t[clip == c].min() for c in ids])[inv]
         early = t - start < sc.calibration_s
         standing = np.array([np.percentile((devices_p[:, 0, 1] - floor_world)[early & (clip == c)], 90)
                              for c in ids])
         heights = np.array([height_for_viewer(body, float(y)) for y in standing])
-        height = heights[inv]
         new_betas = torch.from_numpy(np.stack([betas_for_height(body, h) for h in heights])[inv])
     elif sc.body == "mean":
         new_betas = torch.zeros_like(betas)
@@ -189,7 +183,7 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     head_r = devices_r[:, 0] @ WEBXR_ROTATIONS["head"].T
     head_p = devices_p[:, 0].copy()
     if sc.offset == "default":
-        off = np.stack([viewer_to_head(None if math.isnan(h) else float(h)) for h in height])
+        off = np.stack([viewer_to_head(None if math.isnan(h) else float(h)) for h in heights])[inv]
         head_p = head_p + np.einsum("nij,nj->ni", devices_r[:, 0], off)
     wrist_p, wrist_r = devices_p[:, 1:].copy(), devices_r[:, 1:].copy()
     for k, hand in enumerate(HANDS):
@@ -228,4 +222,4 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
                   pose=pose.float(), trans=trans.float(), yaw=torch.from_numpy(yaw).float(),
                   origin=torch.from_numpy(origin).float())
     return DeviceSplit(out, torch.from_numpy(visible).float(), joints[:, [LEFT_WRIST, RIGHT_WRIST]].float(),
-                       height, sc)
+                       heights[inv], sc)

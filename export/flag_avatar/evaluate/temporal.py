@@ -23,7 +23,10 @@ def split_windows(full: Split, indices: np.ndarray, window: int, visible: Tensor
     starts = clip_starts(torch.as_tensor(full.clip_id))
     rows, valid = window_rows(torch.as_tensor(indices, dtype=torch.long), starts, window)
     obs = to_current_frame(full.obs[rows], full.yaw[rows], full.origin[rows])
-    vis = torch.ones(*rows.shape, 2) if visible is None else visible[rows].to(obs.dtype)
+    if visible is None:
+        return Window(obs, torch.ones(*rows.shape, 2), valid.to(obs.dtype))
+    vis = visible[rows].to(obs.dtype)
+    # A hidden hand's rows zeroed, as the model sees them at deployment.
     obs = visible_obs(obs.flatten(0, 1), vis.flatten(0, 1)).reshape(obs.shape)
     return Window(obs, vis, valid.to(obs.dtype))
 

@@ -181,15 +181,14 @@ function validateOffset(off: unknown, field: string): void {
 
 function validateOverrides(o: DeviceOffsetOverrides): DeviceOffsetOverrides {
   if (typeof o !== 'object' || o === null) throw new FlagInputError('options.offsets', `expected an object keyed by profile id, got ${describe(o)}`);
-  const check = validateOffset;
   for (const [id, entry] of Object.entries(o)) {
     const field = `options.offsets[${JSON.stringify(id)}]`;
     if (typeof entry !== 'object' || entry === null) throw new FlagInputError(field, `expected an offset or { left, right }, got ${describe(entry)}`);
     const e = entry as Record<string, unknown>;
     if (e.left !== undefined || e.right !== undefined) {
-      if (e.left !== undefined) check(e.left, `${field}.left`);
-      if (e.right !== undefined) check(e.right, `${field}.right`);
-    } else check(entry, field);
+      if (e.left !== undefined) validateOffset(e.left, `${field}.left`);
+      if (e.right !== undefined) validateOffset(e.right, `${field}.right`);
+    } else validateOffset(entry, field);
   }
   return o;
 }

@@ -3,7 +3,8 @@
 // touched down with, and a two-bone leg IK keeps it there as the pelvis moves. The body lowers (a crouch)
 // rather than stretch a planted leg, following what the legs need with a critically damped lag; near
 // full extension the IK eases the leg's reach; a leg that would stretch further, or a foot whose contact
-// ends, is let go over a short eased blend; every sole point stays above the floor. Mirrored by export/flag_avatar/feet/plant.py (tests/fixtures/feet-plant.json).
+// ends, is let go over a short eased blend; every sole point stays above the floor. Mirrored by
+// export/flag_avatar/feet/plant.py (tests/fixtures/feet-plant.json).
 import { forwardKinematics, restJointsFor, type SkeletonData } from '../body/kinematics.js';
 import { NUM_JOINTS, POSE_DIM } from '../body/skeleton.js';
 import { solveTwoBone } from '../ik/two-bone.js';
