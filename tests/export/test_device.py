@@ -156,8 +156,8 @@ def test_the_device_section_scores_the_shipped_sets_on_each_scenario(body, split
     model, flag = load_flag(weights / "flag.pt"), TemporalFlag.load(weights / "flag-temporal.pt")
     regressor = temporal_store.load(weights / "temporal-regressor.pt")[0]
     indices = np.arange(len(split))[::3]
-    out = device_section(body, model, flag, regressor, split, indices, LatentFitConfig(iterations=2), seed=0,
-                         log=lambda _: None)
+    out = device_section(body, model, flag, regressor, split, indices, indices[::2], LatentFitConfig(iterations=2),
+                         seed=0, log=lambda _: None)
     assert list(out["scenarios"]) == [s.name for s in SCENARIOS]
     for sc in out["scenarios"].values():
         assert set(sc["methods"]) == {"flag_temporal_mu", "library_stream", "temporal_regressor"}
@@ -173,3 +173,17 @@ def test_the_device_section_scores_the_shipped_sets_on_each_scenario(body, split
     assert set(out["sweep"]["noise_mm"]) == {"0", "2", "5", "10"} and set(out["sweep"]["hold_cm"]) == {"0", "2", "5"}
     noise = [r["jitter"] for r in out["sweep"]["noise_mm"].values()]
     assert noise == sorted(noise)  # more noise, more jitter
+
+
+def test_the_calibration_reads_the_standing_frames_not_a_crouch_or_a_jump():
+    from flag_avatar.device.generator import standing_viewer_heights
+
+    # One clip: 3 s crouched (feet down), 2 s standing at 1.60 m, a jump to 1.9 m (feet up), standing again.
+    y = np.concatenate([np.full(90, 1.1), np.full(60, 1.6), np.full(15, 1.9), np.full(60, 1.6)])
+    y = y + np.random.default_rng(0).normal(scale=0.002, size=len(y))
+    down = np.ones((len(y), 4), bool)
+    down[150:165] = False
+    clip, frame = np.zeros(len(y), int), np.arange(len(y))
+    assert standing_viewer_heights(y, clip, frame, down, 10.0)[0] == pytest.approx(1.6, abs=0.005)
+    # Without contacts (or too few standing frames): the 90th percentile of the first seconds.
+    assert standing_viewer_heights(y, clip, frame, None, 10.0)[0] == pytest.approx(np.percentile(y, 90))

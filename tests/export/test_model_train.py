@@ -244,6 +244,6 @@ def test_repeated_set_options_all_apply(dataset: Path, tmp_path: Path) -> None:
 
 def test_device_augmentation_trains_with_the_condition_on_a_calibrated_body(dataset: Path, tmp_path: Path) -> None:
     out = tmp_path / "device"
-    assert _run(dataset, out, "--fk", "body", "--set", "train.aug_device_p=0.5", "train.flow_steps=20",
-                "train.lra_steps=10") == 0
+    assert _run(dataset, out, "--fk", "body", "--set", "train.aug_device_p=0.5", "train.aug_device_fk=True",
+                "train.aug_hold_scale=0.0", "train.flow_steps=20", "train.lra_steps=10") == 0
     assert (out / "model.pt").is_file()

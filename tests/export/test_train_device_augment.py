@@ -53,3 +53,13 @@ def test_hold_errors_move_the_wrists_centimetres_the_head_millimetres(body, batc
     assert float(spread.max()) < 0.015 < float(slots.norm(dim=-1).mean()) + 0.01
     again = aug(batch, torch.Generator().manual_seed(0), torch.arange(32))
     assert torch.equal(again["obs"], out["obs"])  # the step's generator decides everything
+
+
+def test_the_hold_and_height_parts_scale_on_their_own(body, batch):
+    aug = DeviceAugment(body, replace(TrainConfig(), aug_device_p=1.0, aug_hold_scale=0.0, aug_height_cm=6.0))
+    out = aug(batch, torch.Generator().manual_seed(0), torch.arange(32))
+    move = (out["obs"][..., 6:9] - batch["obs"][..., 6:9]).norm(dim=-1)
+    assert float(move[:, 1:].mean()) < 0.005  # tracking noise only: no hold error
+    h0, coef = height_mapping(body)
+    err = (out["cond_betas"].double().numpy() - batch["betas"].double().numpy()) @ coef
+    assert 0.03 < float(np.abs(err).mean()) < 0.08  # about 6 cm of calibration error (mean |N(0, 6)| = 4.8)

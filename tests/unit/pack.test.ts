@@ -105,7 +105,7 @@ describe('npm package', () => {
       "import { inspect } from 'node:util';\nimport { FlagAvatar } from 'flag-avatar';\n" +
         "try { await FlagAvatar.create({ model: 'nope' }); } catch (e) { console.log(e.constructor.name, e.name, inspect(e).split('\\n')[0]); }\n",
     );
-    expect(run(process.execPath, ['names.mjs'], project).trim()).toBe("FlagInputError FlagInputError FlagInputError: options.model: expected 'default', 'commercial' or 'temporal', got the string \"nope\"");
+    expect(run(process.execPath, ['names.mjs'], project).trim()).toBe("FlagInputError FlagInputError FlagInputError: options.model: expected 'default', 'commercial', 'temporal' or 'commercial-temporal', got the string \"nope\"");
 
     writeFileSync(
       join(project, 'full.mjs'),

@@ -1,5 +1,5 @@
 export * from './math/index.js';
-export { FlagAvatar, defaultModelBaseUrl, MODEL_FILES, MODEL_FOLDERS, BODY_FILES, BODY_MAJOR, MAX_ABS_BETA } from './avatar/index.js';
+export { FlagAvatar, defaultModelBaseUrl, MODEL_FILES, BODY_FILES, BODY_MAJOR, MAX_ABS_BETA } from './avatar/index.js';
 export type { CreateOptions, ModelChoice, SolveOptions, SolveBatchOptions, StreamHistoryOptions, SolveResult, SolvedPose, PoseSolution, OodReport, LikelihoodOptions } from './avatar/index.js';
 export { FlagBody, StreamHistory } from './avatar/index.js';
 export type { BodyPoseInput } from './avatar/index.js';
@@ -14,7 +14,8 @@ export type { Superseded } from './worker/index.js';
 export type { Manifest, ManifestFile, ContactsSpec } from './loading/index.js';
 export type { TemporalSpec, TemporalReport, HistoryRestart } from './temporal/index.js';
 export { TEMPORAL_FILE } from './temporal/index.js';
-export { MANIFEST_FORMAT, MODEL_VERSION_PREFIX } from './loading/index.js';
+export { MANIFEST_FORMAT, MODEL_VERSION_PREFIX, MODEL_SETS, MODEL_FOLDERS } from './loading/index.js';
+export type { ModelSet } from './loading/index.js';
 export type { RuntimeOptions, ModelUrls } from './runtime/index.js';
 export type { UrlLike } from './loading/index.js';
 export * from './body/index.js';

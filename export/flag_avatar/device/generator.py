@@ -12,9 +12,9 @@ Per scenario (seeded, per clip):
 - device samples at `rate_hz` with a random phase per clip and `jitter_ms` of timestamp noise: each mocap
   frame (30 Hz) sees the newest sample at or before it, interpolated from the mocap;
 - the body the library would have: the true one (`body='true'`), the mean one (`'mean'`), or the height
-  calibration's (`'calibrated'`: the standing viewer height, taken as the 90th percentile of the viewer's
-  height over a clip's first `calibration_s` (clips do not start with a calibration pose; a user asked
-  to stand straight gives one), through calibration.py);
+  calibration's (`'calibrated'`: the median viewer height while the wearer stands straight, as the
+  library's HeightCalibration reads it from someone asked to stand; mocap clips hold no calibration pose,
+  so standing frames stand in for it, see standing_viewer_heights; then calibration.py);
 - the library's default viewer-to-head offset for that height (`offset='default'`), or none (the viewer
   taken as the head joint, as the library did before it had one).
 The observation is then built in the canonical frame of the head the library derives (floor under it, its
@@ -121,6 +121,29 @@ def _sample_back(pos: np.ndarray, rot: np.ndarray, clip: np.ndarray, frame: np.n
     return p, R.quaternion_to_matrix(torch.from_numpy(q)).numpy()
 
 
+def standing_viewer_heights(viewer_y: np.ndarray, clip: np.ndarray, frame: np.ndarray,
+                            contacts: np.ndarray | None, calibration_s: float) -> np.ndarray:
+    """Per clip (in np.unique order), the viewer height the library's HeightCalibration reads while the
+    wearer stands straight: the median over the frames where both feet are down (the ground truth's
+    contacts) and the viewer is at least at the clip's median height. A clip with less than half a second
+    of them (or a build without contacts) takes the 90th percentile over its first `calibration_s`."""
+    ids = np.unique(clip)
+    t = frame / FPS
+    both = None if contacts is None else (contacts[:, 0] | contacts[:, 2]) & (contacts[:, 1] | contacts[:, 3])
+    out = np.empty(len(ids))
+    for k, c in enumerate(ids):
+        m = clip == c
+        y = viewer_y[m]
+        if both is not None:
+            stand = both[m] & (y >= np.median(y))
+            if stand.sum() >= FPS / 2:
+                out[k] = np.median(y[stand])
+                continue
+        early = t[m] - t[m].min() < calibration_s
+        out[k] = np.percentile(y[early], 90)
+    return out
+
+
 def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 0) -> DeviceSplit:
     """`split` (whole clips, frames in order) under `scenario`; the same seed gives the same split."""
     if split.yaw is None or split.origin is None:
@@ -169,11 +192,8 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     # What the library makes of them: the calibrated body, the head joint, the wrists.
     heights = np.full(len(ids), np.nan)  # per clip
     if sc.body == "calibrated":
-        t = frame / FPS
-        start = np.array([t[clip == c].min() for c in ids])[inv]
-        early = t - start < sc.calibration_s
-        standing = np.array([np.percentile((devices_p[:, 0, 1] - floor_world)[early & (clip == c)], 90)
-                             for c in ids])
+        standing = standing_viewer_heights(devices_p[:, 0, 1] - floor_world, clip, frame, split.contacts,
+                                           sc.calibration_s)
         heights = np.array([height_for_viewer(body, float(y)) for y in standing])
         new_betas = torch.from_numpy(np.stack([betas_for_height(body, h) for h in heights])[inv])
     elif sc.body == "mean":

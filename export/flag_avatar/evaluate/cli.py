@@ -94,7 +94,11 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--companion-title", default="Commercial-use model (no CC BY-NC data)")
     p.add_argument("--fit-iterations", type=int, default=LatentFitConfig.iterations, help="latent fit rounds")
     p.add_argument("--device-frames", type=int, default=16000,
-                   help="frames (in windows) of the device-realistic scenarios (0: skip them)")
+                   help="frames (in windows) of the device scenarios' library_stream rows, the others on the "
+                        "main table's (0: skip the device section)")
+    p.add_argument("--device-only", action="store_true",
+                   help="evaluate the device section alone into --out-json's existing results (the rest "
+                        "kept), then rewrite --out-md")
     p.add_argument(
         "--report-only",
         action="store_true",
@@ -237,8 +241,9 @@ def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: 
     if args.temporal_regressor.is_file():
         reg, meta = temporal_store.load(args.temporal_regressor)
         regressor = reg if meta.get("train_sha256") == train_sha else None
-    sel = select_frames(full, args.device_frames, args.window, args.seed + 4)
-    return device.device_section(body, model, flag, regressor, full, sel.indices,
+    main = select_frames(full, args.max_frames, args.window, args.seed)
+    stream = select_frames(full, args.device_frames, args.window, args.seed + 4)
+    return device.device_section(body, model, flag, regressor, full, main.indices, stream.indices,
                                  LatentFitConfig(iterations=args.fit_iterations), args.seed, log)
 
 
@@ -452,5 +457,35 @@ def main(argv: list[str] | None = None) -> int:
         # No model, no results: the report must only ever show measured figures.
         print(f"error: FLAG checkpoint not found: {display(args.checkpoint)}", file=sys.stderr)
         return 2
+    if args.device_only:
+        return device_only(args)
     run(args)
+    return 0
+
+
+def device_only(args: argparse.Namespace, log: Callable[[str], None] = print) -> int:
+    """The device section again (after a change to the generator or the library's defaults), written into
+    the existing --out-json when it is of the same model and split; the report rewritten from it."""
+    if not args.out_json.is_file():
+        print(f"error: --device-only: {display(args.out_json)} does not exist", file=sys.stderr)
+        return 2
+    results = json.loads(args.out_json.read_text())
+    model_sha = sha256_file(args.checkpoint)
+    if results.get("model_sha256") != model_sha or results.get("split") != args.split:
+        print(f"error: --device-only: {display(args.out_json)} is of another model or split; evaluate in "
+              "full", file=sys.stderr)
+        return 2
+    t0 = time.perf_counter()
+    body = load_body(args.body)
+    full = open_split(args.data, args.split)
+    train_sha = split_sha256(open_split(args.data, args.train_split).path)
+    results["device"] = _device(args, body, load_flag(args.checkpoint), full, train_sha, log)
+    results.setdefault("timing_s", {})["device"] = round(time.perf_counter() - t0, 2)
+    images = plots.plot_paths(args.img_dir)
+    sweep = (results["device"] or {}).get("sweep")
+    if sweep:
+        plots.device_plot(sweep, images["device"])
+    report.write_json(args.out_json, results)
+    write_report(args, results, images)
+    log(f"wrote the device section into {display(args.out_json)} and {display(args.out_md)}")
     return 0

@@ -2,7 +2,8 @@
 (flag_avatar.device.generator): `ideal` (today's protocol), `controllers` (Quest-style controllers, the
 viewer at the eyes, the body calibrated from the standing height) and `hand_tracking` (wrists that drop
 out of the cameras' view), each also without the library's default viewer offset (`*_no_offset`, the
-viewer taken as the head joint, as the library did before it had one).
+viewer taken as the head joint, as the library did before it had one); and the controllers with the true
+body shape given (`controllers_true_body`), which says what the height calibration leaves unknown.
 
 Rows: `flag_temporal_mu`, `library_stream` (the default set with the library's stream fit, fit:
 'latent+ik': the latent fit warm-started frame to frame, then the arm IK; hidden hands are neither fitted
@@ -24,7 +25,14 @@ from flag_avatar.body.kinematics import head_aligned
 from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.split import Split
-from flag_avatar.device.generator import CONTROLLERS, HAND_TRACKING, IDEAL, Scenario, device_split
+from flag_avatar.device.generator import (
+    CONTROLLERS,
+    HAND_TRACKING,
+    IDEAL,
+    DeviceSplit,
+    Scenario,
+    device_split,
+)
 from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.methods import joints_of
 from flag_avatar.hands.latent_fit import LatentFitConfig
@@ -35,6 +43,8 @@ SCENARIOS: tuple[Scenario, ...] = (
     IDEAL,
     CONTROLLERS,
     replace(CONTROLLERS, name="controllers_no_offset", offset="none"),
+    # What the unknown body costs: the controllers with the true shape given, as ideal input has it.
+    replace(CONTROLLERS, name="controllers_true_body", body="true"),
     HAND_TRACKING,
     replace(HAND_TRACKING, name="hand_tracking_no_offset", offset="none"),
 )
@@ -54,32 +64,43 @@ def _row(body: BodyModel, split: Split, pose: torch.Tensor, vis: torch.Tensor, t
     if "hand_error_visible_cm" in row:
         out["hand_error_visible_cm"] = row["hand_error_visible_cm"]
     out["ms_per_frame"] = 1000 * seconds / len(split)
+    out["frames"] = len(split)
     return out
+
+
+def _frames(dev: DeviceSplit, idx: np.ndarray) -> tuple[Split, torch.Tensor, torch.Tensor]:
+    at = torch.as_tensor(idx)
+    return dev.split.take(idx), dev.visible[at], dev.true_wrists[at]
 
 
 def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFlag | None,
                    regressor: TemporalRegressor | None, full: Split, indices: np.ndarray,
-                   fit: LatentFitConfig, seed: int = 0, log: Callable[[str], None] = print) -> dict:
-    """Every scenario's rows on the frames `indices` of `full` (windows and the fit's warm start from the
-    whole split), each scenario's observations drawn with `seed`."""
-    out: dict = {"seed": seed, "frames": int(len(indices)), "scenarios": {}}
+                   stream_indices: np.ndarray, fit: LatentFitConfig, seed: int = 0,
+                   log: Callable[[str], None] = print) -> dict:
+    """Every scenario's rows: the temporal ones (and the sweep) on the frames `indices` of `full` (the main
+    table's, so that `ideal` is its figure), `library_stream` on `stream_indices` (the latent fit is slow:
+    a subset in windows); windows and the fit's warm start from the whole split, each scenario's
+    observations drawn with `seed`. Every row says how many frames it is on."""
+    out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
+                 "scenarios": {}}
     for k, sc in enumerate(SCENARIOS):
         t0 = time.perf_counter()
         dev = device_split(full, body, sc, seed + k)
-        split, vis_all = dev.split.take(indices), dev.visible
-        vis = vis_all[torch.as_tensor(indices)]
-        truth = dev.true_wrists[torch.as_tensor(indices)]
+        vis_all = dev.visible
         rows: dict[str, dict] = {}
+
+        split, vis, truth = _frames(dev, indices)
         if temporal_flag is not None:
             p = temporal.predict_flag_temporal(temporal_flag, dev.split, split, indices, visible=vis_all)
             rows["flag_temporal_mu"] = _row(body, split, p.pose, vis, truth, p.seconds)
-        t1 = time.perf_counter()
-        fitted = hands.fit_latent_stream(model, body, split, fit, vis)
-        stream = hands.ik_on(body, split, fitted, vis)
-        rows["library_stream"] = _row(body, split, stream, vis, truth, time.perf_counter() - t1)
         if regressor is not None:
             p = temporal.predict_temporal_regressor(regressor, dev.split, split, indices, visible=vis_all)
             rows["temporal_regressor"] = _row(body, split, p.pose, vis, truth, p.seconds)
+        s_split, s_vis, s_truth = _frames(dev, stream_indices)
+        t1 = time.perf_counter()
+        fitted = hands.fit_latent_stream(model, body, s_split, fit, s_vis)
+        stream = hands.ik_on(body, s_split, fitted, s_vis)
+        rows["library_stream"] = _row(body, s_split, stream, s_vis, s_truth, time.perf_counter() - t1)
         h = dev.height[indices]
         out["scenarios"][sc.name] = {
             "scenario": {k2: (list(v) if isinstance(v, tuple) else v) for k2, v in asdict(sc).items()},

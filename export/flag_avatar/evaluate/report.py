@@ -396,7 +396,9 @@ def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[
         "the stream fit (fit: 'latent+ik'). Hand error: to the hands the library was given (the "
         "IK reaches them) and to the true wrists (where the hands really are); visible: over tracked hands.",
         "",
-        f"{dev['frames']} frames in windows of the test split, seed {dev['seed']}.",
+        f"`flag_temporal_mu` and `temporal_regressor` on the main table's {dev['frames']} frames (so `ideal` "
+        f"is its figure), `library_stream` on {dev.get('stream_frames', dev['frames'])} of them in windows "
+        f"(its latent fit is slow); seed {dev['seed']}.",
         "",
         "| scenario | method | full | upper | lower | hand (given) | hand (true) | hand (tracked) | jitter "
         "m/s² | hands tracked |",

@@ -96,6 +96,13 @@ class TrainConfig:
     # factor on the controllers scenario's magnitudes. 0: ideal input only.
     aug_device_p: float = 0.0
     aug_device_scale: float = 1.0
+    # Parts of it: a factor on the hold errors alone (the library's IK puts the hands on the controllers
+    # whatever the model does), the calibrated height's error (cm, standard deviation), and whether the
+    # pose losses read the augmented rows' joints on the condition's body (FK of its betas) rather than
+    # the true one, so the pose learns to put a calibrated body's joints where the true ones are.
+    aug_hold_scale: float = 1.0
+    aug_height_cm: float = 1.5
+    aug_device_fk: bool = False
     # A training frame is drawn with weight (frames of its source)^-source_balance: 0 draws frames
     # uniformly (the largest source dominates), 1 draws sources uniformly. 0.5 won on validation.
     source_balance: float = 0.5

@@ -20,7 +20,6 @@ from flag_avatar.device.xr import GRIP_GEOMETRY, WEBXR_ROTATIONS, grip_offset
 from flag_avatar.model.config import TrainConfig
 
 HEAD_RESIDUAL_MM = 4.0  # the height-scaled viewer offset against a body's own eyes (within 5 mm)
-HEIGHT_ERROR_CM = 1.5  # standing straight for a calibration is not quite the rest pose
 
 
 def _rotations(n: int, deg: float, g: torch.Generator) -> Tensor:
@@ -36,6 +35,7 @@ class DeviceAugment:
 
     def __init__(self, body: Any, tc: TrainConfig) -> None:
         self.p, self.scale = tc.aug_device_p, tc.aug_device_scale
+        self.hold_scale, self.height_cm = tc.aug_hold_scale, tc.aug_height_cm
         self.h0, coef = height_mapping(body)
         self.coef = torch.as_tensor(coef, dtype=torch.float64)
         geometry = GRIP_GEOMETRY[CONTROLLERS.profile]
@@ -54,12 +54,13 @@ class DeviceAugment:
         if n == 0:
             return out
         s, sc = self.scale, CONTROLLERS
+        hold_s = s * self.hold_scale
         device, dtype = out["obs"].device, out["obs"].dtype
         # Per sequence: each hand's hold error as a wrist-frame transform, the head's offset residual.
         hold = []
         for w, m, o in self.hands:
-            h_r = _rotations(n, sc.hold_deg * s, g)
-            h_t = torch.randn(n, 3, generator=g, dtype=torch.float64) * sc.hold_cm * s / 100.0
+            h_r = _rotations(n, sc.hold_deg * hold_s, g)
+            h_t = torch.randn(n, 3, generator=g, dtype=torch.float64) * sc.hold_cm * hold_s / 100.0
             a = w.T @ m.T  # grip coordinates -> joint coordinates
             rot = a @ h_r @ a.transpose(-1, -2)
             shift = torch.einsum("ij,nj->ni", a, h_t + torch.einsum("nij,j->ni", h_r, o) - o)
@@ -93,7 +94,7 @@ class DeviceAugment:
         # The condition's body: a calibrated height, the other betas unknown.
         true = out["betas"][idx].double().cpu()
         height = self.h0 + true @ self.coef
-        height = height + torch.randn(n, generator=g, dtype=torch.float64) * HEIGHT_ERROR_CM * s / 100.0
+        height = height + torch.randn(n, generator=g, dtype=torch.float64) * self.height_cm * s / 100.0
         cond = torch.zeros_like(true)
         cond[:, 0] = ((height - self.h0) / self.coef[0]).clamp(-MAX_HEIGHT_BETA, MAX_HEIGHT_BETA)
         out["cond_betas"] = out["cond_betas"].index_copy(0, idx, cond.to(out["betas"].dtype).to(device))

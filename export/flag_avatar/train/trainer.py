@@ -400,6 +400,11 @@ class Trainer:
             self.average.update()
         return {k: float(v.detach()) for k, v in parts.items()} | {"loss": value, "skipped": 0.0}
 
+    def _fk_betas(self, batch: dict[str, Tensor]) -> Tensor:
+        """The body the pose losses put the decoded pose on: the true one, or with `aug_device_fk` the
+        condition's (a calibrated guess on the augmented rows), against the true joints either way."""
+        return batch.get("cond_betas", batch["betas"]) if self.cfg.train.aug_device_fk else batch["betas"]
+
     def _temporal(self, window: Window | None) -> Tensor | None:
         return self.model.encode_window(window) if window is not None else None
 
@@ -416,7 +421,8 @@ class Trainer:
         loss = tc.w_nll * parts.pop("loss")
         if tc.w_mode > 0 and self.fk is not None:
             mode = self.model.flow.inverse(ctx.new_zeros(ctx.shape[0], POSE_DIM), ctx)[0]
-            terms = decoded_pose_terms(self.fk, batch["betas"], mode, pose, batch["joints"], self.pair_rate)
+            terms = decoded_pose_terms(self.fk, self._fk_betas(batch), mode, pose, batch["joints"],
+                                       self.pair_rate)
             parts.update({f"mode_{k}": v for k, v in terms.items()})
             loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints, tc.w_speed)
             if tc.w_stationary > 0:
@@ -444,8 +450,8 @@ class Trainer:
             "mjp": mjp_loss(out.joint_pred, self.model.joint_norm(feats), visible),
             "rec": rot6d_distance(out.pose6d, pose),
             # Dataset contract: joints = FK(betas, pose) + trans, so the true joints need no FK here.
-            **lra_losses(self.model.flow, ctx, out.mu, out.log_sigma, pose, z_star, batch["betas"], self.fk,
-                         target_joints=batch["joints"] - batch["trans"].unsqueeze(1),
+            **lra_losses(self.model.flow, ctx, out.mu, out.log_sigma, pose, z_star, self._fk_betas(batch),
+                         self.fk, target_joints=batch["joints"] - batch["trans"].unsqueeze(1),
                          latent_trains_mu=tc.lra_latent_trains_mu, pair_rate=self.pair_rate),
         }
         loss = (tc.w_mjp * parts["mjp"] + tc.w_rec * parts["rec"] + tc.w_lra_nll * parts["lra_nll"]

@@ -4,7 +4,7 @@ import { canonicalFrame, FRAME_STRIDE, type InputOptions, packFrame, type Resolv
 import { Engine, FlagModels, type LatentMode, MAX_SAMPLES, type ModelBytes, type ModelUrls, OOD_FLAGS, type OodFlag, prepareRuntime, type RuntimeOptions, type SolveBatch, type SolveRequest } from '../runtime/index.js';
 import { describe, FlagDisposedError, FlagInputError, FlagLoadError } from '../errors/index.js';
 import { Deadline } from './deadline.js';
-import { fetchVerified, forgetFetched, loadManifest, type Manifest, resolveAsset, type UrlLike } from '../loading/index.js';
+import { fetchVerified, forgetFetched, isModelSet, loadManifest, type Manifest, MODEL_FOLDERS, modelSetList, type ModelSet, resolveAsset, type UrlLike } from '../loading/index.js';
 import { RESIDUAL_ROWS } from '../fit/index.js';
 import type { SkeletonData } from '../body/kinematics.js';
 import { NUM_BETAS, NUM_JOINTS, POSE_DIM } from '../body/skeleton.js';
@@ -29,9 +29,10 @@ export interface CreateOptions extends RuntimeOptions, PostCreateOptions {
   modelBaseUrl?: UrlLike;
   /**
    * Which trained weights: `'default'` (every training source; the weights are for non-commercial use,
-   * see the model card), `'commercial'` (trained without the CC BY-NC data, for commercial use), which
-   * lives in the `commercial/` folder of `modelBaseUrl`, or `'temporal'` (the default data, conditioned
-   * on the last second of the solve() stream; `temporal/`). Default `'default'`.
+   * see the model card), `'commercial'` (trained without the CC BY-NC data, for commercial use; the
+   * `commercial/` folder of `modelBaseUrl`), `'temporal'` (the default data, conditioned on the last
+   * second of the solve() stream; `temporal/`) or `'commercial-temporal'` (the commercial-use data,
+   * temporal; `commercial-temporal/`). Default `'default'`.
    */
   model?: ModelChoice;
   /** Body mesh: `'web'` (body-web.bin, light) or `'full'` (body.bin). Same skeleton and shape space. Default `'web'`. */
@@ -147,9 +148,8 @@ export interface LikelihoodOptions {
   frame?: 'canonical' | 'world';
 }
 
-export type ModelChoice = 'default' | 'commercial' | 'temporal';
-/** Folder of each model set, relative to modelBaseUrl. */
-export const MODEL_FOLDERS: Readonly<Record<ModelChoice, string>> = { default: '', commercial: 'commercial/', temporal: 'temporal/' };
+/** A model set's name (`MODEL_SETS`); each but the default lives in `MODEL_FOLDERS[name]` of modelBaseUrl. */
+export type ModelChoice = ModelSet;
 
 export const MODEL_FILES: Required<ModelUrls> = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx', temporal: TEMPORAL_FILE };
 export const BODY_FILES = { web: 'body-web.bin', full: 'body.bin' } as const;
@@ -226,8 +226,8 @@ export class FlagAvatar {
     const postOptions = readPostCreateOptions(options);
     const defaultBetas = readBetas(options.betas, 'options.betas');
     const model = options.model ?? 'default';
-    if (!Object.hasOwn(MODEL_FOLDERS, model)) {
-      throw new FlagInputError('options.model', `expected 'default', 'commercial' or 'temporal', got ${describe(model)}`);
+    if (!isModelSet(model)) {
+      throw new FlagInputError('options.model', `expected ${modelSetList()}, got ${describe(model)}`);
     }
     const bodyKind = options.body ?? 'web';
     if (bodyKind !== 'web' && bodyKind !== 'full') throw new FlagInputError('options.body', `expected 'web' or 'full', got ${describe(bodyKind)}`);

@@ -1,6 +1,6 @@
 // What the package exports of the avatar; the stream state, the option checks and the steps after the
 // models stay inside the folder.
-export { defaultModelBaseUrl, MODEL_FOLDERS, MODEL_FILES, BODY_FILES, BODY_MAJOR, MAX_ABS_BETA, FlagAvatar } from './flag-avatar.js';
+export { defaultModelBaseUrl, MODEL_FILES, BODY_FILES, BODY_MAJOR, MAX_ABS_BETA, FlagAvatar } from './flag-avatar.js';
 export type { CreateOptions, SolveOptions, SolveBatchOptions, PoseSolution, OodReport, SolvedPose, SolveResult, LikelihoodOptions, ModelChoice } from './flag-avatar.js';
 export { FlagBody } from './flag-body.js';
 export type { BodyPoseInput } from './flag-body.js';

@@ -7,9 +7,10 @@
 import { existsSync, readdirSync, readFileSync, realpathSync } from 'node:fs';
 import { dirname, join, sep } from 'node:path';
 import { fileURLToPath } from 'node:url';
+import { isModelSet, MODEL_FOLDERS, MODEL_SETS, type ModelSet } from '../loading/model-sets.js';
 
 /** The model sets that ship in the package: the default one and the folders beside it. */
-export type FlagModelSet = 'default' | 'temporal' | 'commercial';
+export type FlagModelSet = ModelSet;
 
 /** `Cross-Origin-Embedder-Policy` values that make a page cross-origin isolated. */
 export type EmbedderPolicy = 'require-corp' | 'credentialless';
@@ -23,8 +24,8 @@ export interface FlagAvatarPluginOptions {
   dir?: string;
   /**
    * The model sets copied into the build, as `create({ model })` names them. Default `['default']`:
-   * the others (`'temporal'`, `'commercial'`) are fetched only by apps that ask for them, so a build
-   * carries them only when listed.
+   * the others (`'temporal'`, `'commercial'`, `'commercial-temporal'`) are fetched only by apps that ask
+   * for them, so a build carries them only when listed.
    */
   models?: readonly FlagModelSet[];
   /** Also copy `body.bin`, the full-resolution mesh (`body: 'full'`), about 2 MB. Default false. */
@@ -81,7 +82,6 @@ export const WEBGPU_NOT_BUILT =
   "onnxruntime-web's WebGPU build is not in this app: enable it with flagAvatar({ webgpu: true }) in vite.config";
 
 const NO_WEBGPU_ID = '\0flag-avatar:no-webgpu';
-const MODEL_SETS: readonly FlagModelSet[] = ['default', 'temporal', 'commercial'];
 // Every file of a model set the library may fetch; body meshes live in the default set's folder.
 const isModelFile = (name: string): boolean => name.endsWith('.onnx') || name === 'manifest.json';
 
@@ -114,10 +114,10 @@ function webgpuStub(dist: string): ResolvePlugin {
 export function modelFiles(root: string, dir: string, sets: readonly string[], fullBody: boolean): [string, string][] {
   const out: [string, string][] = [];
   for (const set of new Set(sets)) {
-    if (!MODEL_SETS.includes(set as FlagModelSet)) {
+    if (!isModelSet(set)) {
       throw new TypeError(`flagAvatar(): options.models: unknown model set '${set}' (one of ${MODEL_SETS.map((s) => `'${s}'`).join(', ')})`);
     }
-    const sub = set === 'default' ? '' : set;
+    const sub = MODEL_FOLDERS[set].replace(/\/$/, '');
     const from = join(root, sub);
     if (!existsSync(join(from, 'manifest.json'))) throw new TypeError(`flagAvatar(): options.models: no model set '${set}' at ${from}`);
     for (const name of readdirSync(from).filter(isModelFile).sort()) out.push([join(from, name), sub ? `${dir}/${sub}/${name}` : `${dir}/${name}`]);
