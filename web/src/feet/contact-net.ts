@@ -1,132 +1,13 @@
 // contacts.onnx run on the calling thread, without onnxruntime: the planter is synchronous, and the graph
-// is a few small matrices (export/flag_avatar/feet/onnx.py). A minimal protobuf reader takes the graph's
-// float32 initializers, node list and metadata; the nodes run in order on one row of features. Only
-// Gemm, MatMul, Add, Relu and Sigmoid exist here; anything else is a FlagModelError.
+// is a few small matrices (export/flag_avatar/feet/onnx.py). The ONNX decoder (runtime/onnx) gives the
+// graph's initializers, node list and metadata; the nodes run in order on one row of features, in
+// double. Only Gemm, MatMul, Add, Relu and Sigmoid exist here; anything else is a FlagModelError.
 import { FlagModelError } from '../errors/index.js';
-
-type Fields = Map<number, (Uint8Array | bigint)[]>;
-
-/** One protobuf message's fields by number: varints as bigint, length-delimited as bytes. */
-function parseMessage(bytes: Uint8Array, model: string, what: string): Fields {
-  const fields: Fields = new Map();
-  let pos = 0;
-  const varint = (): bigint => {
-    let result = 0n;
-    let shift = 0n;
-    for (;;) {
-      if (pos >= bytes.length) throw new FlagModelError(model, `${what}: truncated varint`);
-      const b = bytes[pos++];
-      result |= BigInt(b & 0x7f) << shift;
-      if ((b & 0x80) === 0) return result;
-      shift += 7n;
-      if (shift > 63n) throw new FlagModelError(model, `${what}: varint longer than 10 bytes`);
-    }
-  };
-  while (pos < bytes.length) {
-    const key = varint();
-    const field = Number(key >> 3n);
-    const wire = Number(key & 7n);
-    let value: Uint8Array | bigint;
-    if (wire === 0) value = varint();
-    else if (wire === 1 || wire === 5) {
-      const n = wire === 1 ? 8 : 4;
-      if (pos + n > bytes.length) throw new FlagModelError(model, `${what}: truncated fixed-size field ${field}`);
-      value = bytes.subarray(pos, pos + n);
-      pos += n;
-    } else if (wire === 2) {
-      const n = Number(varint());
-      if (pos + n > bytes.length) throw new FlagModelError(model, `${what}: field ${field} runs past the end`);
-      value = bytes.subarray(pos, pos + n);
-      pos += n;
-    } else throw new FlagModelError(model, `${what}: unsupported wire type ${wire} (field ${field})`);
-    if (field === 0) throw new FlagModelError(model, `${what}: field number 0`);
-    const list = fields.get(field);
-    if (list) list.push(value);
-    else fields.set(field, [value]);
-  }
-  return fields;
-}
-
-const decoder = new TextDecoder();
-const messages = (f: Fields, n: number): Uint8Array[] => (f.get(n) ?? []).filter((v): v is Uint8Array => v instanceof Uint8Array);
-const strings = (f: Fields, n: number): string[] => messages(f, n).map((b) => decoder.decode(b));
-const int = (f: Fields, n: number, fallback: number): number => {
-  const v = f.get(n)?.at(-1);
-  return typeof v === 'bigint' ? Number(BigInt.asIntN(64, v)) : fallback;
-};
-const float32 = (f: Fields, n: number, fallback: number): number => {
-  const v = f.get(n)?.at(-1);
-  return v instanceof Uint8Array && v.length === 4 ? new DataView(v.buffer, v.byteOffset, 4).getFloat32(0, true) : fallback;
-};
-
-/** int64s of a repeated field, packed or not. */
-function int64s(f: Fields, n: number, model: string, what: string): number[] {
-  const out: number[] = [];
-  for (const v of f.get(n) ?? []) {
-    if (typeof v === 'bigint') out.push(Number(BigInt.asIntN(64, v)));
-    else {
-      const packed = parseVarints(v, model, what);
-      out.push(...packed);
-    }
-  }
-  return out;
-}
-
-function parseVarints(bytes: Uint8Array, model: string, what: string): number[] {
-  const out: number[] = [];
-  let v = 0n;
-  let shift = 0n;
-  for (const b of bytes) {
-    v |= BigInt(b & 0x7f) << shift;
-    shift += 7n;
-    if ((b & 0x80) === 0) {
-      out.push(Number(BigInt.asIntN(64, v)));
-      v = 0n;
-      shift = 0n;
-    } else if (shift > 63n) throw new FlagModelError(model, `${what}: bad packed varint`);
-  }
-  if (shift !== 0n) throw new FlagModelError(model, `${what}: truncated packed varint`);
-  return out;
-}
+import { decodeModel, type Tensor } from '../runtime/onnx/index.js';
 
 interface Initializer {
   readonly dims: readonly number[];
   readonly data: Float32Array;
-}
-
-const FLOAT = 1; // TensorProto.DataType.FLOAT
-
-function readTensor(bytes: Uint8Array, model: string): [string, Initializer] {
-  const t = parseMessage(bytes, model, 'initializer');
-  const name = strings(t, 8)[0] ?? '';
-  const what = `initializer '${name}'`;
-  const dims = int64s(t, 1, model, what);
-  const type = int(t, 2, 0);
-  if (type !== FLOAT) throw new FlagModelError(model, `${what}: data type ${type}, only float32 (1) is supported`);
-  if (t.has(13) || int(t, 14, 0) !== 0) throw new FlagModelError(model, `${what}: external data is not supported`);
-  const count = dims.reduce((a, b) => a * b, 1);
-  const raw = messages(t, 9)[0];
-  let data: Float32Array;
-  if (raw !== undefined) {
-    if (raw.length !== count * 4) throw new FlagModelError(model, `${what}: ${raw.length} bytes for ${count} floats`);
-    data = new Float32Array(count);
-    const view = new DataView(raw.buffer, raw.byteOffset, raw.length);
-    for (let i = 0; i < count; i++) data[i] = view.getFloat32(i * 4, true);
-  } else {
-    const parts = (t.get(4) ?? []).map((v) => {
-      if (!(v instanceof Uint8Array)) throw new FlagModelError(model, `${what}: float_data is not packed`);
-      return v;
-    });
-    const total = parts.reduce((a, p) => a + p.length, 0);
-    if (total !== count * 4) throw new FlagModelError(model, `${what}: ${total / 4} floats for shape [${dims.join(', ')}]`);
-    data = new Float32Array(count);
-    let i = 0;
-    for (const p of parts) {
-      const view = new DataView(p.buffer, p.byteOffset, p.length);
-      for (let k = 0; k < p.length; k += 4) data[i++] = view.getFloat32(k, true);
-    }
-  }
-  return [name, { dims, data }];
 }
 
 /** One step of the plan: reads the value `input`, writes `output` (both activation rows). */
@@ -152,7 +33,7 @@ export class ContactNet {
   private readonly outputName: string;
   private readonly values = new Map<string, Float64Array>();
 
-  private constructor(model: string, steps: Step[], sizes: Map<string, number>, input: string, output: string, meta: Map<string, string>) {
+  private constructor(model: string, steps: Step[], sizes: Map<string, number>, input: string, output: string, meta: ReadonlyMap<string, string>) {
     this.steps = steps;
     this.inputName = input;
     this.outputName = output;
@@ -173,20 +54,14 @@ export class ContactNet {
   /** Parses contacts.onnx; `name` is what errors call the file. Throws FlagModelError on bad bytes or ops. */
   static fromBytes(bytes: Uint8Array | ArrayBuffer, name = 'contacts.onnx'): ContactNet {
     const data = bytes instanceof Uint8Array ? bytes : new Uint8Array(bytes);
-    if (data.length === 0) throw new FlagModelError(name, 'empty file');
-    const modelMsg = parseMessage(data, name, 'model');
-    const graphBytes = messages(modelMsg, 7)[0];
-    if (graphBytes === undefined) throw new FlagModelError(name, 'no graph (not an ONNX model)');
-    const meta = new Map<string, string>();
-    for (const entry of messages(modelMsg, 14)) {
-      const e = parseMessage(entry, name, 'metadata');
-      meta.set(strings(e, 1)[0] ?? '', strings(e, 2)[0] ?? '');
-    }
-    const graph = parseMessage(graphBytes, name, 'graph');
-    const inits = new Map<string, Initializer>(messages(graph, 5).map((b) => readTensor(b, name)));
-    const valueName = (b: Uint8Array): string => strings(parseMessage(b, name, 'value info'), 1)[0] ?? '';
-    const inputs = messages(graph, 11).map(valueName).filter((n) => !inits.has(n));
-    const outputs = messages(graph, 12).map(valueName);
+    const { graph, metadata: meta } = decodeModel(data, name);
+    const floats = (n: string, t: Tensor): Initializer => {
+      if (t.type !== 'float32' && t.type !== 'float16') throw new FlagModelError(name, `initializer '${n}': data type ${t.type}, only float32 is supported`);
+      return { dims: t.dims, data: t.data as Float32Array };
+    };
+    const inits = new Map<string, Initializer>([...graph.initializers].map(([n, t]) => [n, floats(n, t)]));
+    const inputs = graph.inputs.map((v) => v.name);
+    const outputs = graph.outputs.map((v) => v.name);
     if (inputs.length !== 1 || outputs.length !== 1) {
       throw new FlagModelError(name, `expected one input and one output, got ${inputs.length} and ${outputs.length}`);
     }
@@ -209,27 +84,20 @@ export class ContactNet {
       return t.data;
     };
     // The graph input's row size comes from the first node that reads it.
-    for (const nodeBytes of messages(graph, 1)) {
-      const node = parseMessage(nodeBytes, name, 'node');
-      const op = strings(node, 4)[0] ?? '';
-      const ins = strings(node, 1);
-      const outs = strings(node, 2);
+    for (const node of graph.nodes) {
+      const op = node.opType;
+      const ins = node.inputs;
+      const outs = node.outputs;
       if (!SUPPORTED.includes(op)) throw new FlagModelError(name, `unsupported operator '${op}' (supported: ${SUPPORTED.join(', ')})`);
       if (outs.length !== 1) throw new FlagModelError(name, `${op}: expected one output, got ${outs.length}`);
-      const domain = strings(node, 7)[0] ?? '';
-      if (domain !== '' && domain !== 'ai.onnx') throw new FlagModelError(name, `${op}: operator domain '${domain}'`);
-      const attrs = new Map<string, Fields>();
-      for (const a of messages(node, 5)) {
-        const f = parseMessage(a, name, `${op} attribute`);
-        attrs.set(strings(f, 1)[0] ?? '', f);
-      }
+      if (node.domain !== '' && node.domain !== 'ai.onnx') throw new FlagModelError(name, `${op}: operator domain '${node.domain}'`);
       const attrInt = (key: string, fallback: number): number => {
-        const f = attrs.get(key);
-        return f ? int(f, 3, fallback) : fallback;
+        const a = node.attributes.get(key);
+        return a?.kind === 'int' ? a.value : fallback;
       };
       const attrFloat = (key: string, fallback: number): number => {
-        const f = attrs.get(key);
-        return f ? float32(f, 2, fallback) : fallback;
+        const a = node.attributes.get(key);
+        return a?.kind === 'float' ? a.value : fallback;
       };
       const input = ins[0] ?? '';
       const output = outs[0];
