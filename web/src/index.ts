@@ -15,7 +15,7 @@ export type { Manifest, ManifestFile, ContactsSpec } from './loading/index.js';
 export type { TemporalSpec, TemporalReport, HistoryRestart } from './temporal/index.js';
 export { TEMPORAL_FILE } from './temporal/index.js';
 export { MANIFEST_FORMAT, MODEL_VERSION_PREFIX } from './loading/index.js';
-export type { RuntimeOptions, ModelUrls } from './runtime/index.js';
+export type { InferenceBackend, RuntimeOptions, ModelUrls } from './runtime/index.js';
 export type { UrlLike } from './loading/index.js';
 export * from './body/index.js';
 export * from './recording/index.js';

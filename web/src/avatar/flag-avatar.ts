@@ -1,7 +1,7 @@
 // The public entry point: FlagAvatar.create() loads and verifies the assets, starts the models on the
 // page or in a worker, and solve() turns head + hand poses into a full body in the caller's world.
 import { canonicalFrame, FRAME_STRIDE, type InputOptions, packFrame, type ResolvedOffsets, resolveInputOptions, type TrackingInput } from '../input/index.js';
-import { Engine, FlagModels, type LatentMode, MAX_SAMPLES, type ModelBytes, type ModelUrls, OOD_FLAGS, type OodFlag, prepareRuntime, type RuntimeOptions, type SolveBatch, type SolveRequest } from '../runtime/index.js';
+import { backendOf, Engine, FlagModels, type LatentMode, MAX_SAMPLES, type ModelBytes, type ModelUrls, OOD_FLAGS, type OodFlag, prepareRuntime, type RuntimeOptions, type SolveBatch, type SolveRequest } from '../runtime/index.js';
 import { describe, FlagDisposedError, FlagInputError, FlagLoadError } from '../errors/index.js';
 import { Deadline } from './deadline.js';
 import { fetchVerified, forgetFetched, loadManifest, type Manifest, resolveAsset, type UrlLike } from '../loading/index.js';
@@ -213,7 +213,7 @@ export class FlagAvatar {
     readonly body: FlagBody,
     /** True when inference runs in a Web Worker. */
     readonly usesWorker: boolean,
-    /** WASM threads onnxruntime-web runs with: 1 in Node and in pages that are not cross-origin isolated. */
+    /** Threads the models run with: onnxruntime-web's WASM threads (1 in Node and in pages that are not cross-origin isolated); 1 with `backend: 'js'`. */
     readonly numThreads: number,
     private readonly streamState: StreamState,
   ) {
@@ -247,7 +247,7 @@ export class FlagAvatar {
     if (options.cacheWasm !== undefined && typeof options.cacheWasm !== 'boolean') {
       throw new FlagInputError('options.cacheWasm', `expected true or false, got ${describe(options.cacheWasm)}`);
     }
-    const runtime: RuntimeOptions = { executionProviders: options.executionProviders, numThreads: options.numThreads, cacheWasm: options.cacheWasm };
+    const runtime: RuntimeOptions = { backend: backendOf(options), executionProviders: options.executionProviders, numThreads: options.numThreads, cacheWasm: options.cacheWasm };
     // The runtime's WASM loads while the models download: the two are the bulk of create().
     const worker = beginRuntime(options.worker === true, runtime, workerTimeoutMs);
     // What a failed create() downloaded is not kept: a retry after fixing the files fetches them anew.

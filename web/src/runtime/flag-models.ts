@@ -1,12 +1,27 @@
-// onnxruntime-web sessions for the three FLAG models. The same code runs on the main thread, in a
-// worker and in Node (onnxruntime-web's wasm backend; its "node" export condition picks the Node build).
+// Sessions for the FLAG models, run by onnxruntime-web or by the library's TypeScript engine
+// (runtime/onnx). The same code runs on the main thread, in a worker and in Node (onnxruntime-web's
+// wasm backend; its "node" export condition picks the Node build).
 import type * as Ort from 'onnxruntime-web';
-import { FlagError, FlagLoadError } from '../errors/index.js';
+import { describe, FlagError, FlagInputError, FlagLoadError } from '../errors/index.js';
 import { NUM_BETAS, POSE_DIM } from '../body/skeleton.js';
 import type { TemporalSpec, TemporalWindow } from '../temporal/index.js';
+import { JsSession, type SessionTensor, type ValueMetadata } from './onnx/index.js';
 import { withCachedWasm } from './wasm-cache.js';
 
+/** What runs the models; see {@link RuntimeOptions.backend}. */
+export type InferenceBackend = 'js' | 'onnxruntime';
+
 export interface RuntimeOptions {
+  /**
+   * What runs the models. `'onnxruntime'` (the default): onnxruntime-web's WASM, with threads where the
+   * page is cross-origin isolated, and WebGPU if asked for; its 14.8 MB WASM is fetched and compiled
+   * before the first solve (seconds on a cold start, a second or more even from cache). `'js'`: the
+   * library's own TypeScript interpreter of the few operators its graphs use; onnxruntime-web is never
+   * imported nor its WASM fetched, the models open in milliseconds, and one thread runs them (the
+   * options below are ignored). Pick `'js'` where the time to the first pose matters most (a page that
+   * shows the avatar at once, a short session); `'onnxruntime'` for large batches and threads.
+   */
+  backend?: InferenceBackend;
   /** onnxruntime-web execution providers, in order of preference. Default `['wasm']`. */
   executionProviders?: string[];
   /** WASM threads. Default: 1 in Node and without cross-origin isolation, else min(4, cores). */
@@ -128,7 +143,81 @@ async function startedRuntime(options: RuntimeOptions): Promise<OrtModule> {
  * threads, so that work overlaps the model downloads. `FlagModels.create()` waits for it (or does it).
  */
 export async function prepareRuntime(options: RuntimeOptions = {}): Promise<void> {
+  if (backendOf(options) === 'js') return;
   await startedRuntime(options);
+}
+
+/** `options.backend`, checked. */
+export function backendOf(options: RuntimeOptions): InferenceBackend {
+  const backend = options.backend ?? 'onnxruntime';
+  if (backend !== 'js' && backend !== 'onnxruntime') throw new FlagInputError('options.backend', `expected 'js' or 'onnxruntime', got ${describe(backend)}`);
+  return backend;
+}
+
+/** What FlagModels needs of a session, whichever backend runs it. */
+interface ModelSession {
+  readonly inputNames: readonly string[];
+  readonly outputNames: readonly string[];
+  readonly inputMetadata: readonly ValueMetadata[];
+  readonly outputMetadata: readonly ValueMetadata[];
+  run(feeds: Record<string, SessionTensor>): Promise<Record<string, SessionTensor>>;
+  release(): Promise<void>;
+}
+
+interface Backend {
+  readonly numThreads: number;
+  /** Opens one model; `url` names it in errors. */
+  open(model: Uint8Array, url: string): Promise<ModelSession>;
+}
+
+function jsBackend(): Backend {
+  return {
+    numThreads: 1,
+    async open(model, url) {
+      const session = await JsSession.create(model, url);
+      return {
+        inputNames: session.inputNames,
+        outputNames: session.outputNames,
+        inputMetadata: session.inputMetadata,
+        outputMetadata: session.outputMetadata,
+        run: async (feeds) => session.run(feeds),
+        release: () => session.release(),
+      };
+    },
+  };
+}
+
+/** Fixed dims as numbers, symbolic ones (the batch) as null. */
+function ortMetadata(meta: readonly Ort.InferenceSession.ValueMetadata[] | undefined): ValueMetadata[] {
+  return (meta ?? []).map((m) => ({ name: m.name, shape: m.isTensor ? m.shape.map((d) => (typeof d === 'number' && d >= 0 ? d : null)) : null }));
+}
+
+async function ortBackend(options: RuntimeOptions): Promise<Backend> {
+  const ort = await startedRuntime(options);
+  const sessionOptions: Ort.InferenceSession.SessionOptions = { executionProviders: options.executionProviders ?? ['wasm'], graphOptimizationLevel: 'all' };
+  return {
+    numThreads: configuredThreads.get(ort.env) ?? 1,
+    async open(model, url) {
+      let session: Ort.InferenceSession;
+      try {
+        session = await ort.InferenceSession.create(model, sessionOptions);
+      } catch (e) {
+        throw new FlagLoadError(url, `onnxruntime could not open the model: ${(e as Error).message ?? String(e)}`, { cause: e });
+      }
+      return {
+        inputNames: session.inputNames,
+        outputNames: session.outputNames,
+        inputMetadata: ortMetadata(session.inputMetadata),
+        outputMetadata: ortMetadata(session.outputMetadata),
+        async run(feeds) {
+          const tensors = Object.fromEntries(Object.entries(feeds).map(([k, v]) => [k, new ort.Tensor('float32', v.data, [...v.dims])]));
+          const out = await session.run(tensors);
+          return Object.fromEntries(Object.entries(out).map(([k, t]) => [k, { data: t.data as Float32Array, dims: t.dims }]));
+        },
+        release: () => session.release(),
+      };
+    },
+  };
 }
 
 /** The condition shared by all three models, batch-major float32. */
@@ -142,25 +231,24 @@ export interface Condition {
 }
 
 /** Fixed (numeric) dimensions of a model input or output; symbolic ones (the batch) are null. */
-function dims(meta: readonly Ort.InferenceSession.ValueMetadata[], name: string): (number | null)[] | null {
-  const m = meta.find((v) => v.name === name);
-  if (!m || !m.isTensor) return null;
-  return m.shape.map((d) => (typeof d === 'number' && d >= 0 ? d : null));
+function dims(meta: readonly ValueMetadata[], name: string): readonly (number | null)[] | null {
+  return meta.find((v) => v.name === name)?.shape ?? null;
 }
 
 export class FlagModels {
   /** Called after every model run: how a worker tells the page it is still working on a long call. */
   onRun: (() => void) | null = null;
   // flow_normalize.onnx serves only logLikelihood(): opened on its first call, not before the first solve.
-  private normalize: Promise<Ort.InferenceSession> | null = null;
+  private normalize: Promise<ModelSession> | null = null;
   private released = false;
 
   private constructor(
-    private readonly ort: OrtModule,
-    private readonly openModel: (key: ModelKey) => Promise<Ort.InferenceSession>,
-    private readonly lra: Ort.InferenceSession,
-    private readonly generate: Ort.InferenceSession,
-    private readonly window: Ort.InferenceSession | null,
+    /** Threads the backend runs the models with. */
+    readonly numThreads: number,
+    private readonly openModel: (key: ModelKey) => Promise<ModelSession>,
+    private readonly lra: ModelSession,
+    private readonly generate: ModelSession,
+    private readonly window: ModelSession | null,
     /** The window a temporal model reads, null for a per-frame model. */
     readonly temporal: TemporalSpec | null,
   ) {}
@@ -171,19 +259,12 @@ export class FlagModels {
    * temporal inputs and the sizes the manifest gives; without, that none has them.
    */
   static async create(bytes: ModelBytes, urls: ModelUrls, options: RuntimeOptions = {}, temporal: TemporalSpec | null = null): Promise<FlagModels> {
-    const executionProviders = options.executionProviders ?? ['wasm'];
-    const ort = await startedRuntime(options);
-    const sessionOptions: Ort.InferenceSession.SessionOptions = { executionProviders, graphOptimizationLevel: 'all' };
+    const backend = backendOf(options) === 'js' ? jsBackend() : await ortBackend(options);
     const sigs = signatures(temporal !== null);
-    const open = async (key: ModelKey, model = bytes[key]): Promise<Ort.InferenceSession> => {
+    const open = async (key: ModelKey, model = bytes[key]): Promise<ModelSession> => {
       const url = urls[key] ?? key;
       if (!model) throw new FlagLoadError(url, 'missing: the manifest describes a temporal model, which needs it');
-      let session: Ort.InferenceSession;
-      try {
-        session = await ort.InferenceSession.create(model, sessionOptions);
-      } catch (e) {
-        throw new FlagLoadError(url, `onnxruntime could not open the model: ${(e as Error).message ?? String(e)}`, { cause: e });
-      }
+      const session = await backend.open(model, url);
       const problem = signatureProblem(session, sigs[key], temporal);
       if (problem !== null) {
         await session.release();
@@ -192,7 +273,7 @@ export class FlagModels {
       return session;
     };
     // Sequential: parallel session creation has raced the runtime's start in onnxruntime-web.
-    const opened: Ort.InferenceSession[] = [];
+    const opened: ModelSession[] = [];
     const keys: ModelKey[] = temporal ? ['lra', 'generate', 'temporal'] : ['lra', 'generate'];
     try {
       for (const key of keys) opened.push(await open(key));
@@ -202,26 +283,20 @@ export class FlagModels {
     }
     // Only flow_normalize.onnx's bytes stay referenced until it is opened.
     const normalize = bytes.normalize;
-    return new FlagModels(ort, (key) => open(key, key === 'normalize' ? normalize : undefined), opened[0], opened[1], opened[2] ?? null, temporal);
+    return new FlagModels(backend.numThreads, (key) => open(key, key === 'normalize' ? normalize : undefined), opened[0], opened[1], opened[2] ?? null, temporal);
   }
 
-  /** WASM threads the runtime was started with. */
-  get numThreads(): number {
-    return configuredThreads.get(this.ort.env) ?? 1;
-  }
-
-  private feeds(c: Condition): Record<string, Ort.Tensor> {
-    const { Tensor } = this.ort;
-    const feeds: Record<string, Ort.Tensor> = {
-      observation: new Tensor('float32', c.observation, [c.batch, 3, 9]),
-      betas: new Tensor('float32', c.betas, [c.batch, NUM_BETAS]),
-      hand_visible: new Tensor('float32', c.handVisible, [c.batch, 2]),
+  private feeds(c: Condition): Record<string, SessionTensor> {
+    const feeds: Record<string, SessionTensor> = {
+      observation: { data: c.observation, dims: [c.batch, 3, 9] },
+      betas: { data: c.betas, dims: [c.batch, NUM_BETAS] },
+      hand_visible: { data: c.handVisible, dims: [c.batch, 2] },
     };
     if (this.temporal) {
       if (!c.temporal || c.temporal.length !== c.batch * this.temporal.features) {
         throw new FlagError(`a temporal model needs ${this.temporal.features} temporal features per frame in its condition`);
       }
-      feeds.temporal = new Tensor('float32', c.temporal, [c.batch, this.temporal.features]);
+      feeds.temporal = { data: c.temporal, dims: [c.batch, this.temporal.features] };
     }
     return feeds;
   }
@@ -231,14 +306,13 @@ export class FlagModels {
     const spec = this.temporal;
     if (!this.window || !spec) throw new FlagError('this is a per-frame model: it reads no window');
     if (w.slots !== spec.window) throw new FlagError(`window of ${w.slots} slots, the model reads ${spec.window}`);
-    const { Tensor } = this.ort;
     const out = await this.window.run({
-      window: new Tensor('float32', w.window, [w.batch, w.slots, 3, 9]),
-      window_visible: new Tensor('float32', w.visible, [w.batch, w.slots, 2]),
-      window_valid: new Tensor('float32', w.valid, [w.batch, w.slots]),
+      window: { data: w.window, dims: [w.batch, w.slots, 3, 9] },
+      window_visible: { data: w.visible, dims: [w.batch, w.slots, 2] },
+      window_valid: { data: w.valid, dims: [w.batch, w.slots] },
     });
     this.onRun?.();
-    const features = out.temporal.data as Float32Array;
+    const features = out.temporal.data;
     if (features.length !== w.batch * spec.features) throw new FlagError(`temporal.onnx gave ${features.length / w.batch} features per frame, manifest.json says ${spec.features}`);
     return features;
   }
@@ -246,23 +320,23 @@ export class FlagModels {
   async latentRegion(c: Condition): Promise<{ mu: Float32Array; logSigma: Float32Array }> {
     const out = await this.lra.run(this.feeds(c));
     this.onRun?.();
-    return { mu: out.mu.data as Float32Array, logSigma: out.log_sigma.data as Float32Array };
+    return { mu: out.mu.data, logSigma: out.log_sigma.data };
   }
 
   async decode(z: Float32Array, c: Condition): Promise<Float32Array> {
-    const out = await this.generate.run({ z: new this.ort.Tensor('float32', z, [c.batch, POSE_DIM]), ...this.feeds(c) });
+    const out = await this.generate.run({ z: { data: z, dims: [c.batch, POSE_DIM] }, ...this.feeds(c) });
     this.onRun?.();
-    return out.pose.data as Float32Array;
+    return out.pose.data;
   }
 
   async encode(pose: Float32Array, c: Condition): Promise<{ z: Float32Array; logdet: Float32Array }> {
     const normalize = await this.normalizeSession();
-    const out = await normalize.run({ pose: new this.ort.Tensor('float32', pose, [c.batch, POSE_DIM]), ...this.feeds(c) });
+    const out = await normalize.run({ pose: { data: pose, dims: [c.batch, POSE_DIM] }, ...this.feeds(c) });
     this.onRun?.();
-    return { z: out.z.data as Float32Array, logdet: out.logdet.data as Float32Array };
+    return { z: out.z.data, logdet: out.logdet.data };
   }
 
-  private normalizeSession(): Promise<Ort.InferenceSession> {
+  private normalizeSession(): Promise<ModelSession> {
     if (this.released) return Promise.reject(new FlagError('the models have been released'));
     if (!this.normalize) {
       const opening = this.openModel('normalize');
@@ -284,7 +358,7 @@ export class FlagModels {
 }
 
 /** Why a session does not fit `sig` (and the manifest's window sizes), or null when it does. */
-function signatureProblem(session: Ort.InferenceSession, sig: { inputs: string[]; outputs: string[] }, temporal: TemporalSpec | null): string | null {
+function signatureProblem(session: ModelSession, sig: { inputs: string[]; outputs: string[] }, temporal: TemporalSpec | null): string | null {
   const same = (a: readonly string[], b: string[]): boolean => b.every((n) => a.includes(n)) && a.length === b.length;
   if (!same(session.inputNames, sig.inputs) || !same(session.outputNames, sig.outputs)) {
     const reads = session.inputNames.includes('temporal');
@@ -300,7 +374,7 @@ function signatureProblem(session: Ort.InferenceSession, sig: { inputs: string[]
   }
   if (!temporal) return null;
   // Sizes the graph fixes must be the manifest's (where the runtime reports them).
-  const expect: [readonly Ort.InferenceSession.ValueMetadata[], string, (number | null)[]][] = [
+  const expect: [readonly ValueMetadata[], string, (number | null)[]][] = [
     [session.inputMetadata, 'temporal', [null, temporal.features]],
     [session.inputMetadata, 'window', [null, temporal.window, 3, 9]],
     [session.inputMetadata, 'window_visible', [null, temporal.window, 2]],
@@ -308,11 +382,11 @@ function signatureProblem(session: Ort.InferenceSession, sig: { inputs: string[]
     [session.outputMetadata, 'temporal', [null, temporal.features]],
   ];
   for (const [meta, name, want] of expect) {
-    const got = dims(meta ?? [], name);
+    const got = dims(meta, name);
     if (got === null) continue;
     const differs = got.length !== want.length || got.some((d, i) => d !== null && want[i] !== null && d !== want[i]);
     if (differs) {
-      const show = (d: (number | null)[]) => `[${d.map((x) => x ?? 'B').join(', ')}]`;
+      const show = (d: readonly (number | null)[]) => `[${d.map((x) => x ?? 'B').join(', ')}]`;
       return `${name} has shape ${show(got)}, manifest.json's temporal entry (window ${temporal.window}, features ${temporal.features}) needs ${show(want)}`;
     }
   }
