@@ -1,22 +1,43 @@
-// Gemm, MatMul and Conv. Row-major loops with the contiguous output dimension innermost; a constant
-// weight is laid out [K, N] once at load so every product reads it that way. Sums run in double.
+// Gemm, MatMul and Conv, all as one product: out[i, j] = sum_p a[i, p] * bt[j, p] with both operands
+// row-major and p (contiguous in both) innermost, four output columns at a time so the sums stay in
+// registers. A constant weight is laid out [N, K] once at load; Conv's input is unrolled to columns.
 import { isFloat, size, type Tensor } from '../tensor.js';
 import { broadcastDims, mapper } from './broadcast.js';
 import { attr, attrFloat, attrInt, attrInts, attrString, type BuildContext, type Builder, need, shapeText } from './kernel.js';
 
-/** out[m, :] += a[m, :] @ w for an [M, K] `a` (row stride `lda`) and a [K, N] `w`, accumulated in `acc`. */
-function product(a: Float32Array, aOffset: number, w: Float32Array, wOffset: number, m: number, k: number, n: number, out: Float32Array, outOffset: number, acc: Float64Array, alpha: number, init: (row: number, acc: Float64Array) => void): void {
-  for (let r = 0; r < m; r++) {
-    init(r, acc);
-    const ar = aOffset + r * k;
-    for (let i = 0; i < k; i++) {
-      const x = alpha * a[ar + i];
-      if (x === 0) continue;
-      const wr = wOffset + i * n;
-      for (let j = 0; j < n; j++) acc[j] += x * w[wr + j];
+/** out[i, j] = alpha * a[i, :] . bt[j, :] for an [M, K] `a` and an [N, K] `bt`. */
+function productNT(a: Float32Array, ao: number, m: number, k: number, bt: Float32Array, bo: number, n: number, out: Float32Array, oo: number, alpha: number): void {
+  for (let i = 0; i < m; i++) {
+    const ar = ao + i * k;
+    const orow = oo + i * n;
+    let j = 0;
+    for (; j + 3 < n; j += 4) {
+      const b0 = bo + j * k;
+      const b1 = b0 + k;
+      const b2 = b1 + k;
+      const b3 = b2 + k;
+      let s0 = 0;
+      let s1 = 0;
+      let s2 = 0;
+      let s3 = 0;
+      for (let p = 0; p < k; p++) {
+        const x = a[ar + p];
+        s0 += x * bt[b0 + p];
+        s1 += x * bt[b1 + p];
+        s2 += x * bt[b2 + p];
+        s3 += x * bt[b3 + p];
+      }
+      out[orow + j] = alpha * s0;
+      out[orow + j + 1] = alpha * s1;
+      out[orow + j + 2] = alpha * s2;
+      out[orow + j + 3] = alpha * s3;
     }
-    const o = outOffset + r * n;
-    for (let j = 0; j < n; j++) out[o + j] = acc[j];
+    for (; j < n; j++) {
+      const b0 = bo + j * k;
+      let s0 = 0;
+      for (let p = 0; p < k; p++) s0 += a[ar + p] * bt[b0 + p];
+      out[orow + j] = alpha * s0;
+    }
   }
 }
 
@@ -33,10 +54,6 @@ function floatInput(inputs: readonly (Tensor | undefined)[], i: number, ctx: Bui
   return t;
 }
 
-const zero = (_row: number, acc: Float64Array): void => {
-  acc.fill(0);
-};
-
 export const Gemm: Builder = (ctx) => {
   const transA = attrInt(ctx, 'transA', 0) !== 0;
   const transB = attrInt(ctx, 'transB', 0) !== 0;
@@ -44,10 +61,9 @@ export const Gemm: Builder = (ctx) => {
   const beta = attrFloat(ctx, 'beta', 1);
   const b0 = ctx.constant(1);
   if (b0 && b0.dims.length !== 2) throw ctx.fail(`B has shape ${shapeText(b0.dims)}, expected a matrix`);
-  // The constant weight as [K, N], transposed once here rather than read across rows on every run.
-  const fixedW = b0 && isFloat(b0) ? (transB ? transpose2d(b0.data as Float32Array, b0.dims[0], b0.dims[1]) : (b0.data as Float32Array)) : null;
+  // The constant weight as [N, K] (transB's layout), transposed once here where it is [K, N].
+  const fixedW = b0 && isFloat(b0) ? (transB ? (b0.data as Float32Array) : transpose2d(b0.data as Float32Array, b0.dims[0], b0.dims[1])) : null;
   const map = mapper();
-  let acc = new Float64Array(0);
   return (inputs, out) => {
     const a = floatInput(inputs, 0, ctx);
     const b = floatInput(inputs, 1, ctx);
@@ -55,31 +71,32 @@ export const Gemm: Builder = (ctx) => {
     const [m, k] = transA ? [a.dims[1], a.dims[0]] : [a.dims[0], a.dims[1]];
     const [kb, n] = transB ? [b.dims[1], b.dims[0]] : [b.dims[0], b.dims[1]];
     if (k !== kb) throw ctx.fail(`A ${shapeText(a.dims)} and B ${shapeText(b.dims)} do not multiply (transA ${Number(transA)}, transB ${Number(transB)})`);
-    const w = fixedW ?? (transB ? transpose2d(b.data, b.dims[0], b.dims[1]) : b.data);
+    const w = fixedW ?? (transB ? b.data : transpose2d(b.data, b.dims[0], b.dims[1]));
     const x = transA ? transpose2d(a.data, a.dims[0], a.dims[1]) : a.data;
-    if (acc.length < n) acc = new Float64Array(n);
-    const row = acc.subarray(0, n);
     const y = out.alloc('float32', [m, n]);
+    productNT(x, 0, m, k, w, 0, n, y.data, 0, alpha);
     const c = inputs[2];
-    let init = zero;
     if (c !== undefined && beta !== 0) {
       if (!isFloat(c)) throw ctx.fail(`C of type ${c.type}, expected float`);
       const dims = broadcastDims([c.dims, [m, n]], ctx);
       if (dims.length !== 2 || dims[0] !== m || dims[1] !== n) throw ctx.fail(`C ${shapeText(c.dims)} does not broadcast to ${shapeText([m, n])}`);
-      const ic = map(c.dims, [m, n]);
       const cd = c.data;
-      init = (r, accRow) => {
-        const base = r * n;
-        for (let j = 0; j < n; j++) accRow[j] = beta * cd[ic ? ic[base + j] : base + j];
-      };
+      const yd = y.data;
+      if (cd.length === n) for (let i = 0, o = 0; i < m; i++) for (let j = 0; j < n; j++, o++) yd[o] += beta * cd[j];
+      else {
+        const ic = map(c.dims, [m, n]);
+        for (let o = 0; o < yd.length; o++) yd[o] += beta * cd[ic ? ic[o] : o];
+      }
     }
-    product(x, 0, w, 0, m, k, n, y.data, 0, row, alpha, init);
     return [y];
   };
 };
 
 export const MatMul: Builder = (ctx) => {
-  let acc = new Float64Array(0);
+  // A constant 2-D B ([K, N]) as [N, K], once.
+  const b0 = ctx.constant(1);
+  const fixedBt = b0 && isFloat(b0) && b0.dims.length === 2 ? transpose2d(b0.data as Float32Array, b0.dims[0], b0.dims[1]) : null;
+  let scratch = new Float32Array(0);
   return (inputs, out) => {
     const a = floatInput(inputs, 0, ctx);
     const b = floatInput(inputs, 1, ctx);
@@ -94,27 +111,33 @@ export const MatMul: Builder = (ctx) => {
     const batch = broadcastDims([ad.slice(0, -2), bd.slice(0, -2)], ctx);
     const dims = [...batch, ...(a.dims.length === 1 ? [] : [m]), ...(b.dims.length === 1 ? [] : [n])];
     const y = out.alloc('float32', dims);
-    if (acc.length < n) acc = new Float64Array(n);
-    const row = acc.subarray(0, n);
     const count = size(batch);
     const aBatch = size(ad.slice(0, -2));
     const bBatch = size(bd.slice(0, -2));
+    // Every B matrix as [N, K]: the constant one from load, an activation's here.
+    let bt: Float32Array;
+    if (fixedBt && b.data === (b0 as Tensor).data) bt = fixedBt;
+    else {
+      if (scratch.length < b.data.length) scratch = new Float32Array(b.data.length);
+      bt = scratch;
+      for (let q = 0; q < bBatch; q++) {
+        const base = q * k * n;
+        for (let r = 0; r < k; r++) for (let c = 0; c < n; c++) bt[base + c * k + r] = b.data[base + r * n + c];
+      }
+    }
     // Which A and B matrix each output matrix reads (broadcast batch dims).
-    const ia = aBatch === count ? null : aBatch === 1 ? 0 : broadcastIndex(ad.slice(0, -2), batch);
-    const ib = bBatch === count ? null : bBatch === 1 ? 0 : broadcastIndex(bd.slice(0, -2), batch);
-    for (let p = 0; p < count; p++) {
-      const pa = ia === null ? p : typeof ia === 'number' ? 0 : ia[p];
-      const pb = ib === null ? p : typeof ib === 'number' ? 0 : ib[p];
-      product(a.data, pa * m * k, b.data, pb * k * n, m, k, n, y.data, p * m * n, row, 1, zero);
+    const ia = aBatch === count ? null : aBatch === 1 ? null : batchMap(ad.slice(0, -2), batch);
+    const ib = bBatch === count ? null : bBatch === 1 ? null : batchMap(bd.slice(0, -2), batch);
+    for (let q = 0; q < count; q++) {
+      const pa = aBatch === 1 ? 0 : ia ? ia[q] : q;
+      const pb = bBatch === 1 ? 0 : ib ? ib[q] : q;
+      productNT(a.data, pa * m * k, m, k, bt, pb * k * n, n, y.data, q * m * n, 1);
     }
     return [y];
   };
 };
 
 const batchMap = mapper();
-function broadcastIndex(inDims: readonly number[], outDims: readonly number[]): Int32Array | null {
-  return batchMap(inDims, outDims);
-}
 
 /** 1-D convolution (N x C x L), as the temporal encoder's dilated ones; other ranks are refused at load. */
 export const Conv: Builder = (ctx) => {
@@ -130,6 +153,7 @@ export const Conv: Builder = (ctx) => {
   const pads = attrInts(ctx, 'pads') ?? [0, 0];
   if (attr(ctx, 'pads') && pads.length !== 2) throw ctx.fail(`pads [${pads.join(', ')}] for a 1-D convolution`);
   const [padBefore, padAfter] = pads;
+  let cols = new Float32Array(0);
   return (inputs, out) => {
     const x = floatInput(inputs, 0, ctx);
     const w = floatInput(inputs, 1, ctx);
@@ -143,25 +167,29 @@ export const Conv: Builder = (ctx) => {
     if (!(outLen > 0)) throw ctx.fail(`input length ${length} is shorter than the kernel's reach`);
     const y = out.alloc('float32', [batch, filters, outLen]);
     const filtersPerGroup = filters / group;
-    const acc = new Float64Array(outLen);
+    const reach = perGroup * kernel;
+    // cols[o, c * kernel + t]: the input tap filter row (c, t) reads at output position o (0 in the padding).
+    if (cols.length < outLen * reach) cols = new Float32Array(outLen * reach);
     for (let nb = 0; nb < batch; nb++) {
-      for (let f = 0; f < filters; f++) {
-        acc.fill(bias ? bias.data[f] : 0);
-        const g = Math.floor(f / filtersPerGroup);
-        for (let c = 0; c < perGroup; c++) {
-          const xBase = (nb * channels + g * perGroup + c) * length;
-          const wBase = (f * perGroup + c) * kernel;
-          for (let t = 0; t < kernel; t++) {
-            const wv = w.data[wBase + t];
-            const shift = t * dilation - padBefore;
-            // Output positions whose tap lands inside the input.
-            const lo = Math.max(0, Math.ceil(-shift / stride));
-            const hi = Math.min(outLen, Math.floor((length - 1 - shift) / stride) + 1);
-            for (let o = lo; o < hi; o++) acc[o] += wv * x.data[xBase + o * stride + shift];
+      for (let g = 0; g < group; g++) {
+        for (let o = 0; o < outLen; o++) {
+          const row = o * reach;
+          for (let c = 0; c < perGroup; c++) {
+            const xBase = (nb * channels + g * perGroup + c) * length;
+            for (let t = 0; t < kernel; t++) {
+              const at = o * stride + t * dilation - padBefore;
+              cols[row + c * kernel + t] = at >= 0 && at < length ? x.data[xBase + at] : 0;
+            }
           }
         }
-        const yBase = (nb * filters + f) * outLen;
-        for (let o = 0; o < outLen; o++) y.data[yBase + o] = acc[o];
+        const yBase = (nb * filters + g * filtersPerGroup) * outLen;
+        productNT(w.data, g * filtersPerGroup * reach, filtersPerGroup, reach, cols, 0, outLen, y.data, yBase, 1);
+        if (bias) {
+          for (let f = 0; f < filtersPerGroup; f++) {
+            const bv = bias.data[g * filtersPerGroup + f];
+            for (let o = 0; o < outLen; o++) y.data[yBase + f * outLen + o] += bv;
+          }
+        }
       }
     }
     return [y];
