@@ -13,6 +13,7 @@ import { FlagModelError } from '../../web/src/errors/index.js';
 import { CONTACT_FEATURES, ContactNet, LearnedContacts } from '../../web/src/feet/index.js';
 import { parseManifest } from '../../web/src/loading/manifest.js';
 import { createRejection, modelsDir, ok, standing, thrown } from './avatar-helpers.js';
+import { bytesField as field, intField as int, str } from './protobuf-writer.js';
 
 const URL_ = 'https://example.test/models/manifest.json';
 const read = (set: string) => JSON.parse(readFileSync(join(modelsDir, set, 'manifest.json'), 'utf8')) as Record<string, unknown>;
@@ -60,20 +61,7 @@ describe("manifest.json's contacts entry", () => {
   });
 });
 
-// A protobuf writer just big enough for a one-layer ONNX contact net: features -> Gemm -> Sigmoid.
-const varint = (v: number): number[] => {
-  const out: number[] = [];
-  do {
-    let b = v & 0x7f;
-    v = Math.floor(v / 128);
-    if (v > 0) b |= 0x80;
-    out.push(b);
-  } while (v > 0);
-  return out;
-};
-const field = (n: number, payload: number[]): number[] => [...varint((n << 3) | 2), ...varint(payload.length), ...payload];
-const str = (n: number, s: string): number[] => field(n, [...new TextEncoder().encode(s)]);
-const int = (n: number, v: number): number[] => [...varint(n << 3), ...varint(v)];
+// A one-layer ONNX contact net, written by hand: features -> Gemm -> Sigmoid.
 const tensor = (name: string, dims: number[], data: number[]): number[] =>
   [...dims.flatMap((d) => int(1, d)), ...int(2, 1), ...str(8, name), ...field(9, [...new Uint8Array(new Float32Array(data).buffer)])];
 const node = (op: string, ins: string[], out: string): number[] => [...ins.flatMap((i) => str(1, i)), ...str(2, out), ...str(4, op)];

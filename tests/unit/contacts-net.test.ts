@@ -6,6 +6,7 @@ import { describe, expect, it } from 'vitest';
 import { FlagModelError } from '../../web/src/errors/index.js';
 import { CONTACT_FEATURES, ContactFeatures, ContactNet, LearnedContacts } from '../../web/src/feet/index.js';
 import { loadFixture } from './fixtures.js';
+import { bytesField, intField, str } from './protobuf-writer.js';
 
 interface ContactsFixture {
   onnx: string;
@@ -22,20 +23,6 @@ const fx = loadFixture<ContactsFixture>('contacts.json');
 const onnxBytes = readFileSync(resolve(import.meta.dirname, '../..', fx.onnx));
 const frame = (i: number) => ({ joints: fx.joints[i], time: fx.time[i], floor: fx.floor, restart: fx.restart[i] });
 
-// A protobuf writer just big enough to build small ONNX models by hand.
-const varint = (v: number): number[] => {
-  const out: number[] = [];
-  do {
-    let b = v & 0x7f;
-    v = Math.floor(v / 128);
-    if (v > 0) b |= 0x80;
-    out.push(b);
-  } while (v > 0);
-  return out;
-};
-const bytesField = (field: number, payload: number[]): number[] => [...varint((field << 3) | 2), ...varint(payload.length), ...payload];
-const str = (field: number, s: string): number[] => bytesField(field, [...new TextEncoder().encode(s)]);
-const intField = (field: number, v: number): number[] => [...varint(field << 3), ...varint(v)];
 const floats = (xs: number[]): number[] => [...new Uint8Array(new Float32Array(xs).buffer)];
 const tensor = (name: string, dims: number[], data: number[]): number[] => [...dims.flatMap((d) => intField(1, d)), ...intField(2, 1), ...str(8, name), ...bytesField(9, floats(data))];
 const node = (op: string, ins: string[], outs: string[], attrs: number[][] = []): number[] => [...ins.flatMap((i) => str(1, i)), ...outs.flatMap((o) => str(2, o)), ...str(4, op), ...attrs.flatMap((a) => bytesField(5, a))];

@@ -9,6 +9,7 @@ import { JsSession, type SessionTensor } from '../../web/src/runtime/onnx/index.
 import { loadRuntime } from '../../web/src/runtime/flag-models.js';
 import { modelsDir, thrown } from './avatar-helpers.js';
 import { loadFixture } from './fixtures.js';
+import { bytesField, intField, str } from './protobuf-writer.js';
 
 function onnxFiles(dir: string): string[] {
   return readdirSync(dir).flatMap((f) => {
@@ -172,20 +173,6 @@ describe.each([
   });
 });
 
-// A protobuf writer just big enough to build small ONNX models by hand.
-const varint = (v: number): number[] => {
-  const out: number[] = [];
-  do {
-    let b = v & 0x7f;
-    v = Math.floor(v / 128);
-    if (v > 0) b |= 0x80;
-    out.push(b);
-  } while (v > 0);
-  return out;
-};
-const bytesField = (field: number, payload: number[]): number[] => [...varint((field << 3) | 2), ...varint(payload.length), ...payload];
-const str = (field: number, s: string): number[] => bytesField(field, [...new TextEncoder().encode(s)]);
-const intField = (field: number, v: number): number[] => [...varint(field << 3), ...varint(v)];
 /** A float32 value info with fixed dims (a dim < 0 is the symbolic 'B'). */
 const valueInfo = (name: string, dims: number[]): number[] => [
   ...str(1, name),

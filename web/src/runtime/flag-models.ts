@@ -17,9 +17,10 @@ export interface RuntimeOptions {
    * page is cross-origin isolated, and WebGPU if asked for; its 14.8 MB WASM is fetched and compiled
    * before the first solve (seconds on a cold start, a second or more even from cache). `'js'`: the
    * library's own TypeScript interpreter of the few operators its graphs use; onnxruntime-web is never
-   * imported nor its WASM fetched, the models open in milliseconds, and one thread runs them (the
-   * options below are ignored). Pick `'js'` where the time to the first pose matters most (a page that
-   * shows the avatar at once, a short session); `'onnxruntime'` for large batches and threads.
+   * imported nor its WASM fetched and the models open in milliseconds, but each run takes several
+   * times as long (no SIMD; one thread; the options below are ignored). Pick `'js'` where the time to
+   * the first pose matters most and solves are few or single-frame; `'onnxruntime'` for a steady
+   * stream, sampling and batches.
    */
   backend?: InferenceBackend;
   /** onnxruntime-web execution providers, in order of preference. Default `['wasm']`. */
