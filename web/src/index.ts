@@ -16,7 +16,7 @@ export type { TemporalSpec, TemporalReport, HistoryRestart } from './temporal/in
 export { TEMPORAL_FILE } from './temporal/index.js';
 export { MANIFEST_FORMAT, MODEL_VERSION_PREFIX, MODEL_SETS, MODEL_FOLDERS } from './loading/index.js';
 export type { ModelSet } from './loading/index.js';
-export type { RuntimeOptions, ModelUrls } from './runtime/index.js';
+export type { InferenceBackend, RuntimeOptions, ModelUrls } from './runtime/index.js';
 export type { UrlLike } from './loading/index.js';
 export * from './body/index.js';
 export * from './recording/index.js';
