@@ -392,8 +392,9 @@ def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[
         "1 ms of timestamp jitter; and the body calibrated from the standing viewer height, not the true "
         "shape. The library's default viewer-to-head offset is applied (`*_no_offset`: the viewer taken "
         "as the head joint, as the library did before; `controllers_true_body`: the controllers with the "
-        "true shape given, which says what the unknown body costs). The shipped sets were trained on ideal input: "
-        "these are the figures before any training for devices. `library_stream` is the default set with "
+        "true shape given, which says what the unknown body costs). The shipped sets were trained on "
+        "ideal input: these are the figures before any training for devices. `library_stream` is the "
+        "default set with "
         "the stream fit (fit: 'latent+ik'). Hand error: to the hands the library was given (the "
         "IK reaches them) and to the true wrists (where the hands really are); visible: over tracked hands.",
         "",
