@@ -5,7 +5,7 @@ import { readFileSync } from 'node:fs';
 import { join } from 'node:path';
 import { performance } from 'node:perf_hooks';
 import { loadRuntime } from '../../web/src/runtime/flag-models.js';
-import { JsSession, type SessionTensor } from '../../web/src/runtime/onnx/index.js';
+import { JsSession, type SessionTensor } from '../../web/src/onnx/index.js';
 
 const MODELS = ['lra.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'contacts.onnx', 'temporal/temporal.onnx', 'temporal/lra.onnx'];
 const BATCHES = [1, 16];

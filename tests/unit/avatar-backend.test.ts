@@ -1,9 +1,10 @@
 // backend: 'js' through FlagAvatar: the same poses and likelihoods as onnxruntime-web for every shipped
-// set, and the option checked like the others.
+// set; 'auto' hands over from the one to the other; the option checked like the others.
 import { afterAll, describe, expect, it } from 'vitest';
 import { FlagAvatar, type TrackingInput } from '../../web/src/index.js';
 import { FlagInputError } from '../../web/src/errors/index.js';
-import { createRejection, modelBaseUrl, ok } from './avatar-helpers.js';
+import { createRejection, loadShippedModels, modelBaseUrl, ok } from './avatar-helpers.js';
+import type { Condition } from '../../web/src/runtime/flag-models.js';
 
 /** Frame i of a person walking forward while turning, hands swinging (WebXR frame, 30 Hz). */
 function frame(i: number): TrackingInput {
@@ -59,6 +60,43 @@ describe("options.backend", () => {
   it('is refused with a FlagInputError naming it unless js or onnxruntime', async () => {
     const e = await createRejection({ modelBaseUrl, backend: 'wasm' as 'js' }, FlagInputError);
     expect(e.field).toBe('options.backend');
-    expect(e.message).toBe(`options.backend: expected 'js' or 'onnxruntime', got the string "wasm"`);
+    expect(e.message).toBe(`options.backend: expected 'auto', 'js' or 'onnxruntime', got the string "wasm"`);
+  });
+});
+
+describe("backend: 'auto'", () => {
+  // Bit-exact comparisons tell the engines apart: they agree to float32 rounding, not to the bit.
+  const condition: Condition = {
+    batch: 2,
+    // Two frames of head, left and right wrist: identity rotations (6D) and canonical positions.
+    observation: Float32Array.from([[0, 1.55, 0], [-0.2, 1.1, 0.25], [0.2, 1.1, 0.25], [0, 1.5, 0.05], [-0.3, 1.2, 0.2], [0.25, 0.9, 0.1]].flatMap((p) => [1, 0, 0, 0, 1, 0, ...p])),
+    betas: new Float32Array(20),
+    handVisible: new Float32Array([1, 1, 1, 0]),
+  };
+
+  it('runs the first solves in the TypeScript engine, then every model in onnxruntime-web, and is the default', async () => {
+    const z = new Float32Array(2 * 66).map((_, i) => 0.3 * Math.sin(i));
+    const auto = await loadShippedModels('', { numThreads: 1 });
+    const before = await auto.decode(z, condition);
+    const [js, ort] = await Promise.all([loadShippedModels('', { backend: 'js' }), loadShippedModels('', { backend: 'onnxruntime', numThreads: 1 })]);
+    try {
+      expect(Array.from(before)).toEqual(Array.from(await js.decode(z, condition)));
+      await auto.handover();
+      const after = await auto.decode(z, condition);
+      expect(Array.from(after)).toEqual(Array.from(await ort.decode(z, condition)));
+      expect(Array.from(after)).not.toEqual(Array.from(before));
+      expect(maxDiff(after, before)).toBeLessThanOrEqual(1e-4);
+      const lra = await auto.latentRegion(condition);
+      expect(Array.from(lra.mu)).toEqual(Array.from((await ort.latentRegion(condition)).mu));
+      // flow_normalize.onnx opens on first use: in the engine first, onnxruntime-web after.
+      const pose = after;
+      const z1 = (await auto.encode(pose, condition)).z;
+      expect(Array.from(z1)).toEqual(Array.from((await js.encode(pose, condition)).z));
+      await auto.handover();
+      expect(Array.from((await auto.encode(pose, condition)).z)).toEqual(Array.from((await ort.encode(pose, condition)).z));
+      expect(auto.numThreads).toBe(1);
+    } finally {
+      await Promise.all([js.release(), ort.release(), auto.release()]);
+    }
   });
 });

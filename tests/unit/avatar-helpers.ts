@@ -5,7 +5,7 @@ import { pathToFileURL } from 'node:url';
 import { expect } from 'vitest';
 import { FlagAvatar, type SolvedPose, type SolveResult, type TrackingInput } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/loading/manifest.js';
-import { FlagModels, type ModelBytes, type ModelUrls } from '../../web/src/runtime/flag-models.js';
+import { FlagModels, type ModelBytes, type ModelUrls, type RuntimeOptions } from '../../web/src/runtime/flag-models.js';
 
 export const modelsDir = resolve(import.meta.dirname, '../../public/models');
 export const modelBaseUrl = pathToFileURL(`${modelsDir}/`);
@@ -16,7 +16,7 @@ export const temporalModelBaseUrl = new URL('temporal/', modelBaseUrl);
 const FILES: ModelUrls = { lra: 'lra.onnx', generate: 'flow_generate.onnx', normalize: 'flow_normalize.onnx' };
 
 /** The sessions of a shipped set, opened as create() opens them ('' the default set, 'temporal/' the temporal one). */
-export async function loadShippedModels(set: '' | 'temporal/' | 'commercial/' = ''): Promise<FlagModels> {
+export async function loadShippedModels(set: '' | 'temporal/' | 'commercial/' = '', options: RuntimeOptions = { numThreads: 1 }): Promise<FlagModels> {
   const dir = resolve(modelsDir, set);
   const base = new URL(set, modelBaseUrl);
   const manifest = parseManifest(JSON.parse(readFileSync(resolve(dir, 'manifest.json'), 'utf8')), new URL('manifest.json', base).href);
@@ -25,7 +25,7 @@ export async function loadShippedModels(set: '' | 'temporal/' | 'commercial/' = 
     Object.entries(files).map(([k, f]) => [k, new Uint8Array(readFileSync(resolve(dir, f)))]),
   ) as unknown as ModelBytes;
   const urls = Object.fromEntries(Object.entries(files).map(([k, f]) => [k, new URL(f, base).href])) as unknown as ModelUrls;
-  return FlagModels.create(bytes, urls, { numThreads: 1 }, manifest.temporal);
+  return FlagModels.create(bytes, urls, options, manifest.temporal);
 }
 
 // A person at (0.3, 0, -0.5) in a WebXR 'local-floor' space, looking down -Z, hands in front.

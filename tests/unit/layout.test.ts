@@ -75,7 +75,7 @@ function findCycles(graph: Map<string, string[]>): string[][] {
 // docs/layout.md's table, bottom row first.
 const LAYERS: readonly (readonly string[])[] = [
   ['math', 'errors'],
-  ['body', 'input'],
+  ['body', 'input', 'onnx'],
   ['devices', 'recording', 'temporal', 'fit', 'ik', 'smoothing', 'net'],
   ['feet'],
   ['loading', 'runtime'],
@@ -86,8 +86,10 @@ const LAYERS: readonly (readonly string[])[] = [
 ];
 // Within the top row the characters build on the retargeter, and clips on the characters.
 const SAME_ROW: ReadonlySet<string> = new Set(['character>retarget', 'vrm>retarget', 'animation>retarget', 'animation>character']);
-// The Vite plugin runs in the app's build (Node), not in the page: it stands alone.
+// The Vite plugin runs in the app's build (Node), not in the page: it stands alone but for the model
+// sets' names, which it shares with create({ model }).
 const STANDALONE: ReadonlySet<string> = new Set(['vite']);
+const VITE_SHARES: ReadonlySet<string> = new Set(['loading/model-sets.ts']);
 
 /** The folder of a module under web/src; null for the package entries at its root. */
 function folderOf(file: string): string | null {
@@ -129,6 +131,7 @@ describe('web/src layout', () => {
       for (const dep of deps) {
         const to = folderOf(dep);
         if (to === from) continue;
+        if (from === 'vite' && VITE_SHARES.has(relative(src, dep))) continue;
         const ok = to !== null && !STANDALONE.has(from) && !STANDALONE.has(to) && (row.get(to)! < row.get(from)! || SAME_ROW.has(`${from}>${to}`));
         if (!ok) wrong.push(`${relative(src, file)} -> ${relative(src, dep)}`);
       }

@@ -5,7 +5,7 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
-import { FlagLoadError } from '../../web/src/index.js';
+import { type CreateOptions, FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/loading/manifest.js';
 import { createRejection, modelsDir, thrown } from './avatar-helpers.js';
 
@@ -74,8 +74,8 @@ function replaceListed(dir: string, name: string, bytes: Uint8Array): void {
   });
 }
 
-function createError(base: string | URL): Promise<FlagLoadError> {
-  return createRejection({ modelBaseUrl: base }, FlagLoadError);
+function createError(base: string | URL, options: CreateOptions = {}): Promise<FlagLoadError> {
+  return createRejection({ ...options, modelBaseUrl: base }, FlagLoadError);
 }
 
 describe('FlagAvatar.create: missing or corrupted assets give FlagLoadError naming the URL', () => {
@@ -161,12 +161,12 @@ describe('FlagAvatar.create: missing or corrupted assets give FlagLoadError nami
     expect(e.message).toMatch(/does not match manifest\.json/);
   });
 
-  it('listed and hashed but not a model: onnxruntime refuses it', async () => {
+  it.each(['auto', 'onnxruntime'] as const)('listed and hashed but not a model: refused (backend %s)', async (backend) => {
     const dir = fresh();
     replaceListed(dir, 'lra.onnx', new TextEncoder().encode('definitely not protobuf'));
-    const e = await createError(pathToFileURL(`${dir}/`));
+    const e = await createError(pathToFileURL(`${dir}/`), { backend });
     expect(e.url).toMatch(/lra\.onnx$/);
-    expect(e.message).toMatch(/onnxruntime could not open the model/);
+    expect(e.message).toMatch(backend === 'auto' ? /the TypeScript engine could not open the model: .*lra\.onnx/ : /onnxruntime could not open the model/);
   });
 
   it('a model with the wrong signature', async () => {

@@ -1,11 +1,11 @@
-// The TypeScript ONNX engine (web/src/runtime/onnx) against onnxruntime-web on every shipped graph,
+// The TypeScript ONNX engine (web/src/onnx) against onnxruntime-web on every shipped graph,
 // on random and on recorded inputs, and the errors it gives for files and feeds it cannot run.
 import { readdirSync, readFileSync, statSync } from 'node:fs';
 import { basename, dirname, join, relative } from 'node:path';
 import type * as Ort from 'onnxruntime-web';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
 import { FlagInputError, FlagModelError } from '../../web/src/errors/index.js';
-import { JsSession, type SessionTensor } from '../../web/src/runtime/onnx/index.js';
+import { JsSession, type SessionTensor } from '../../web/src/onnx/index.js';
 import { loadRuntime } from '../../web/src/runtime/flag-models.js';
 import { modelsDir, thrown } from './avatar-helpers.js';
 import { loadFixture } from './fixtures.js';

@@ -1,9 +1,9 @@
 // contacts.onnx run on the calling thread, without onnxruntime: the planter is synchronous, and the graph
-// is a few small matrices (export/flag_avatar/feet/onnx.py). The ONNX decoder (runtime/onnx) gives the
+// is a few small matrices (export/flag_avatar/feet/onnx.py). The ONNX decoder (onnx/) gives the
 // graph's initializers, node list and metadata; the nodes run in order on one row of features, in
 // double. Only Gemm, MatMul, Add, Relu and Sigmoid exist here; anything else is a FlagModelError.
 import { FlagModelError } from '../errors/index.js';
-import { decodeModel, type Tensor } from '../runtime/onnx/index.js';
+import { decodeModel, type Tensor } from '../onnx/index.js';
 
 interface Initializer {
   readonly dims: readonly number[];

@@ -1,26 +1,30 @@
 // Sessions for the FLAG models, run by onnxruntime-web or by the library's TypeScript engine
-// (runtime/onnx). The same code runs on the main thread, in a worker and in Node (onnxruntime-web's
+// (onnx/). The same code runs on the main thread, in a worker and in Node (onnxruntime-web's
 // wasm backend; its "node" export condition picks the Node build).
 import type * as Ort from 'onnxruntime-web';
 import { describe, FlagError, FlagInputError, FlagLoadError } from '../errors/index.js';
 import { NUM_BETAS, POSE_DIM } from '../body/skeleton.js';
 import type { TemporalSpec, TemporalWindow } from '../temporal/index.js';
-import { JsSession, type SessionTensor, type ValueMetadata } from './onnx/index.js';
+import { JsSession, type SessionTensor, type ValueMetadata } from '../onnx/index.js';
 import { withCachedWasm } from './wasm-cache.js';
 
 /** What runs the models; see {@link RuntimeOptions.backend}. */
-export type InferenceBackend = 'js' | 'onnxruntime';
+export type InferenceBackend = 'auto' | 'js' | 'onnxruntime';
 
 export interface RuntimeOptions {
   /**
-   * What runs the models. `'onnxruntime'` (the default): onnxruntime-web's WASM, with threads where the
-   * page is cross-origin isolated, and WebGPU if asked for; its 14.8 MB WASM is fetched and compiled
-   * before the first solve (seconds on a cold start, a second or more even from cache). `'js'`: the
-   * library's own TypeScript interpreter of the few operators its graphs use; onnxruntime-web is never
-   * imported nor its WASM fetched and the models open in milliseconds, but each run takes several
-   * times as long (no SIMD; one thread; the options below are ignored). Pick `'js'` where the time to
-   * the first pose matters most and solves are few or single-frame; `'onnxruntime'` for a steady
-   * stream, sampling and batches.
+   * What runs the models.
+   * - `'auto'` (the default unless `executionProviders` is given): the models open at once in the
+   *   library's TypeScript engine, which runs the first solves, while onnxruntime-web loads in the
+   *   background; from the moment it has opened a model, that model runs there. Both compute in float32
+   *   and agree to its rounding (the parity tests), so the handover does not show. The first pose comes
+   *   without waiting for the 14.8 MB WASM (seconds on a first visit, a second even from cache). If
+   *   onnxruntime-web cannot start (a blocked WASM fetch, say), the TypeScript engine keeps running.
+   * - `'onnxruntime'` (the default when `executionProviders` is given): onnxruntime-web only, with
+   *   threads where the page is cross-origin isolated and WebGPU if asked for; create() waits for it.
+   * - `'js'`: the TypeScript engine only: onnxruntime-web is never imported nor its WASM fetched, and
+   *   the models open in milliseconds, but each run takes several times as long (no SIMD, one thread;
+   *   the options below are ignored). For pages that solve a few poses rather than a stream.
    */
   backend?: InferenceBackend;
   /** onnxruntime-web execution providers, in order of preference. Default `['wasm']`. */
@@ -144,14 +148,17 @@ async function startedRuntime(options: RuntimeOptions): Promise<OrtModule> {
  * threads, so that work overlaps the model downloads. `FlagModels.create()` waits for it (or does it).
  */
 export async function prepareRuntime(options: RuntimeOptions = {}): Promise<void> {
-  if (backendOf(options) === 'js') return;
+  // 'auto' starts it once its models are open: its WASM compile would compete with the first solves.
+  if (backendOf(options) !== 'onnxruntime') return;
   await startedRuntime(options);
 }
 
-/** `options.backend`, checked. */
+/** `options.backend`, checked, with its default. */
 export function backendOf(options: RuntimeOptions): InferenceBackend {
-  const backend = options.backend ?? 'onnxruntime';
-  if (backend !== 'js' && backend !== 'onnxruntime') throw new FlagInputError('options.backend', `expected 'js' or 'onnxruntime', got ${describe(backend)}`);
+  const backend = options.backend ?? (options.executionProviders === undefined ? 'auto' : 'onnxruntime');
+  if (backend !== 'auto' && backend !== 'js' && backend !== 'onnxruntime') {
+    throw new FlagInputError('options.backend', `expected 'auto', 'js' or 'onnxruntime', got ${describe(backend)}`);
+  }
   return backend;
 }
 
@@ -169,13 +176,20 @@ interface Backend {
   readonly numThreads: number;
   /** Opens one model; `url` names it in errors. */
   open(model: Uint8Array, url: string): Promise<ModelSession>;
+  /** 'auto': settles once every model opened so far runs in onnxruntime-web (or it failed to start). */
+  readonly handover?: () => Promise<void>;
 }
 
 function jsBackend(): Backend {
   return {
     numThreads: 1,
     async open(model, url) {
-      const session = await JsSession.create(model, url);
+      let session: JsSession;
+      try {
+        session = await JsSession.create(model, url);
+      } catch (e) {
+        throw new FlagLoadError(url, `the TypeScript engine could not open the model: ${(e as Error).message ?? String(e)}`, { cause: e });
+      }
       return {
         inputNames: session.inputNames,
         outputNames: session.outputNames,
@@ -183,6 +197,49 @@ function jsBackend(): Backend {
         outputMetadata: session.outputMetadata,
         run: async (feeds) => session.run(feeds),
         release: () => session.release(),
+      };
+    },
+  };
+}
+
+/**
+ * The TypeScript engine now, onnxruntime-web once it has the model open. Its sessions open one after
+ * another in the background (parallel creation has raced the runtime's start), after every model the
+ * solve needs has opened in the TypeScript engine.
+ */
+function handoverBackend(options: RuntimeOptions): Backend {
+  const js = jsBackend();
+  let ort: Promise<Backend> | null = null;
+  let queue: Promise<void> = Promise.resolve();
+  let failed = false;
+  return {
+    numThreads: options.numThreads ?? defaultThreads(),
+    handover: () => queue,
+    async open(model, url) {
+      const first = await js.open(model, url);
+      let current = first;
+      let released = false;
+      // From a later task: the page's first solve comes before the runtime's import and WASM compile.
+      queue = queue.then(() => new Promise((next) => setTimeout(next, 0))).then(async () => {
+        if (released || failed) return;
+        let next: ModelSession;
+        try {
+          ort ??= ortBackend(options);
+          next = await (await ort).open(model, url);
+        } catch {
+          failed = true; // the TypeScript engine goes on running every model
+          return;
+        }
+        if (released) await next.release();
+        else current = next;
+      });
+      return {
+        ...first,
+        run: (feeds) => current.run(feeds),
+        release: async () => {
+          released = true;
+          await current.release();
+        },
       };
     },
   };
@@ -244,8 +301,7 @@ export class FlagModels {
   private released = false;
 
   private constructor(
-    /** Threads the backend runs the models with. */
-    readonly numThreads: number,
+    private readonly backend: Backend,
     private readonly openModel: (key: ModelKey) => Promise<ModelSession>,
     private readonly lra: ModelSession,
     private readonly generate: ModelSession,
@@ -260,7 +316,8 @@ export class FlagModels {
    * temporal inputs and the sizes the manifest gives; without, that none has them.
    */
   static async create(bytes: ModelBytes, urls: ModelUrls, options: RuntimeOptions = {}, temporal: TemporalSpec | null = null): Promise<FlagModels> {
-    const backend = backendOf(options) === 'js' ? jsBackend() : await ortBackend(options);
+    const kind = backendOf(options);
+    const backend = kind === 'js' ? jsBackend() : kind === 'auto' ? handoverBackend(options) : await ortBackend(options);
     const sigs = signatures(temporal !== null);
     const open = async (key: ModelKey, model = bytes[key]): Promise<ModelSession> => {
       const url = urls[key] ?? key;
@@ -284,7 +341,20 @@ export class FlagModels {
     }
     // Only flow_normalize.onnx's bytes stay referenced until it is opened.
     const normalize = bytes.normalize;
-    return new FlagModels(backend.numThreads, (key) => open(key, key === 'normalize' ? normalize : undefined), opened[0], opened[1], opened[2] ?? null, temporal);
+    return new FlagModels(backend, (key) => open(key, key === 'normalize' ? normalize : undefined), opened[0], opened[1], opened[2] ?? null, temporal);
+  }
+
+  /** Threads the backend runs the models with (onnxruntime-web's, for 'auto'). */
+  get numThreads(): number {
+    return this.backend.numThreads;
+  }
+
+  /**
+   * Settles once the models opened so far run in onnxruntime-web ('auto'; or it could not start and the
+   * TypeScript engine goes on); at once for the other backends.
+   */
+  handover(): Promise<void> {
+    return this.backend.handover?.() ?? Promise.resolve();
   }
 
   private feeds(c: Condition): Record<string, SessionTensor> {

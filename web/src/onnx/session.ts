@@ -1,6 +1,6 @@
 // An ONNX graph run by the operators of operators/: planned once at load (nodes in dependency order,
 // operators built, everything that depends on constants alone computed), then run step by step.
-import { FlagInputError, FlagModelError } from '../../errors/index.js';
+import { FlagInputError, FlagModelError } from '../errors/index.js';
 import { decodeModel, type NodeDef, type ValueInfo } from './model.js';
 import { type BuildContext, type Kernel, OPERATORS, type Outputs } from './operators/index.js';
 import { allocate, type DType, isFloat, size, type Tensor } from './tensor.js';

@@ -1,6 +1,6 @@
 // What an operator is to the session: built once at load from its node (attributes read, constant
 // inputs prepared), then called on every run.
-import type { FlagModelError } from '../../../errors/index.js';
+import type { FlagModelError } from '../../errors/index.js';
 import type { Attribute, NodeDef } from '../model.js';
 import type { DType, Tensor, TensorData } from '../tensor.js';
 

@@ -1,6 +1,6 @@
 // ModelProto, GraphProto, NodeProto, AttributeProto and ValueInfoProto: the parts of an ONNX file that
 // running a graph needs. Field numbers are onnx.proto3's.
-import { FlagModelError } from '../../errors/index.js';
+import { FlagModelError } from '../errors/index.js';
 import { type Fields, float32, float32s, int, int64s, messages, parseMessage, strings } from './protobuf.js';
 import { decodeTensor, type Tensor } from './tensor.js';
 

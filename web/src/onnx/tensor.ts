@@ -1,7 +1,7 @@
 // Values flowing through a graph. Floats compute in float32; int64 tensors hold shape arithmetic and
 // indices, kept as doubles (exact to 2^53, and the graphs' INT64_MAX "to the end" sentinels still
 // compare as huge); bools are bytes of 0 and 1.
-import { FlagModelError } from '../../errors/index.js';
+import { FlagModelError } from '../errors/index.js';
 import { type Fields, int, int64s, messages, parseMessage, strings } from './protobuf.js';
 
 export type DType = 'float32' | 'float16' | 'int64' | 'bool';
@@ -48,6 +48,17 @@ export function halfToFloat(h: number): number {
   return sign * (1 + frac / 1024) * 2 ** (exp - 15);
 }
 
+let halves: Float32Array | null = null;
+
+/** Every half's float value, built on first use: the flows' weights are a million halves. */
+function halfTable(): Float32Array {
+  if (halves === null) {
+    halves = new Float32Array(65536);
+    for (let h = 0; h < 65536; h++) halves[h] = halfToFloat(h);
+  }
+  return halves;
+}
+
 /** A TensorProto (an initializer or a Constant's value). */
 export function decodeTensor(bytes: Uint8Array, model: string, context: string): { name: string; value: Tensor } {
   const t = parseMessage(bytes, model, context);
@@ -65,13 +76,16 @@ export function decodeTensor(bytes: Uint8Array, model: string, context: string):
   const width = type === 'float32' ? 4 : type === 'float16' ? 2 : type === 'int64' ? 8 : 1;
   if (raw !== undefined) {
     if (raw.length !== count * width) throw new FlagModelError(model, `${what}: ${raw.length} bytes for ${count} values of ${type}`);
-    const view = new DataView(raw.buffer, raw.byteOffset, raw.length);
-    for (let i = 0; i < count; i++) {
-      if (type === 'float32') out[i] = view.getFloat32(i * 4, true);
-      else if (type === 'float16') out[i] = halfToFloat(view.getUint16(i * 2, true));
-      else if (type === 'int64') out[i] = Number(view.getBigInt64(i * 8, true));
-      else out[i] = raw[i] !== 0 ? 1 : 0;
-    }
+    // raw_data is little-endian, as every platform the library runs on; slice() aligns the copy.
+    if (type === 'float32') out.set(new Float32Array(raw.slice().buffer));
+    else if (type === 'float16') {
+      const table = halfTable();
+      const bits = new Uint16Array(raw.slice().buffer);
+      for (let i = 0; i < count; i++) out[i] = table[bits[i]];
+    } else if (type === 'int64') {
+      const view = new DataView(raw.buffer, raw.byteOffset, raw.length);
+      for (let i = 0; i < count; i++) out[i] = Number(view.getBigInt64(i * 8, true));
+    } else for (let i = 0; i < count; i++) out[i] = raw[i] !== 0 ? 1 : 0;
     return { name, value };
   }
   const values = typedValues(t, type, model, what);

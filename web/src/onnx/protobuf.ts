@@ -1,6 +1,6 @@
 // The protobuf wire format, as much of it as ONNX files use: a message is read into its fields by
 // number, and the ONNX decoder (model.ts) picks the ones it knows.
-import { FlagModelError } from '../../errors/index.js';
+import { FlagModelError } from '../errors/index.js';
 
 /** A field's values in file order: varints as bigint, fixed-size and length-delimited ones as bytes. */
 export type Fields = Map<number, (Uint8Array | bigint)[]>;
