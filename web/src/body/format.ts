@@ -2,6 +2,7 @@
 // length, JSON header, then little-endian arrays at 16-byte aligned absolute offsets.
 import { BodyAssetError } from './errors.js';
 import { BODY_NUM_BETAS, BODY_NUM_JOINTS, JOINT_PARENTS } from './skeleton.js';
+import { halvesToFloats } from '../math/half.js';
 
 export const BODY_FORMAT_VERSION = 1;
 const MAGIC = 'FLAGBODY';
@@ -46,16 +47,6 @@ export interface BodyAssetData {
   posedirs: Float32Array | null; // V*3*189 or absent
 }
 
-/** IEEE 754 half to number. */
-export function halfToFloat(h: number): number {
-  const s = h & 0x8000 ? -1 : 1;
-  const e = (h >> 10) & 0x1f;
-  const f = h & 0x3ff;
-  if (e === 0) return s * f * 2 ** -24;
-  if (e === 31) return f ? NaN : s * Infinity;
-  return s * (1 + f / 1024) * 2 ** (e - 15);
-}
-
 type Typed = Float32Array | Uint16Array | Uint32Array | Int32Array;
 
 function decodeArray(dv: DataView, e: BodyArrayEntry, count: number): Typed {
@@ -66,11 +57,8 @@ function decodeArray(dv: DataView, e: BodyArrayEntry, count: number): Typed {
       for (let i = 0; i < count; i++) a[i] = dv.getFloat32(o + 4 * i, true);
       return a;
     }
-    case 'f16': {
-      const a = new Float32Array(count);
-      for (let i = 0; i < count; i++) a[i] = halfToFloat(dv.getUint16(o + 2 * i, true));
-      return a;
-    }
+    case 'f16':
+      return halvesToFloats(new Uint8Array(dv.buffer, dv.byteOffset, dv.byteLength), o, count);
     case 'u16': {
       const a = new Uint16Array(count);
       for (let i = 0; i < count; i++) a[i] = dv.getUint16(o + 2 * i, true);

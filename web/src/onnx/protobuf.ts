@@ -21,10 +21,25 @@ export function parseMessage(bytes: Uint8Array, model: string, what: string): Fi
       if (shift > 63n) throw new FlagModelError(model, `${what}: varint longer than 10 bytes`);
     }
   };
+  // Keys and lengths: numbers while they fit in 28 bits (all of them, in practice), BigInt beyond.
+  const small = (): number => {
+    let result = 0;
+    for (let shift = 0; shift < 28; shift += 7) {
+      if (pos >= bytes.length) throw new FlagModelError(model, `${what}: truncated varint`);
+      const b = bytes[pos++];
+      result |= (b & 0x7f) << shift;
+      if ((b & 0x80) === 0) return result;
+    }
+    const start = pos - 4;
+    pos = start;
+    const big = varint();
+    if (big > BigInt(Number.MAX_SAFE_INTEGER)) throw new FlagModelError(model, `${what}: key or length out of range`);
+    return Number(big);
+  };
   while (pos < bytes.length) {
-    const key = varint();
-    const field = Number(key >> 3n);
-    const wire = Number(key & 7n);
+    const key = small();
+    const field = Math.floor(key / 8);
+    const wire = key % 8;
     let value: Uint8Array | bigint;
     if (wire === 0) value = varint();
     else if (wire === 1 || wire === 5) {
@@ -33,7 +48,7 @@ export function parseMessage(bytes: Uint8Array, model: string, what: string): Fi
       value = bytes.subarray(pos, pos + n);
       pos += n;
     } else if (wire === 2) {
-      const n = Number(varint());
+      const n = small();
       if (pos + n > bytes.length) throw new FlagModelError(model, `${what}: field ${field} runs past the end`);
       value = bytes.subarray(pos, pos + n);
       pos += n;

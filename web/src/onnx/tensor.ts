@@ -2,6 +2,7 @@
 // indices, kept as doubles (exact to 2^53, and the graphs' INT64_MAX "to the end" sentinels still
 // compare as huge); bools are bytes of 0 and 1.
 import { FlagModelError } from '../errors/index.js';
+import { halfToFloat, halvesToFloats } from '../math/half.js';
 import { type Fields, int, int64s, messages, parseMessage, strings } from './protobuf.js';
 
 export type DType = 'float32' | 'float16' | 'int64' | 'bool';
@@ -38,27 +39,6 @@ export function allocate<T extends DType>(type: T, dims: readonly number[]): Ten
   return { type, dims, data };
 }
 
-/** IEEE half to double: subnormals, infinities and NaN included. */
-export function halfToFloat(h: number): number {
-  const sign = h & 0x8000 ? -1 : 1;
-  const exp = (h >> 10) & 0x1f;
-  const frac = h & 0x3ff;
-  if (exp === 0) return sign * frac * 2 ** -24;
-  if (exp === 31) return frac === 0 ? sign * Infinity : NaN;
-  return sign * (1 + frac / 1024) * 2 ** (exp - 15);
-}
-
-let halves: Float32Array | null = null;
-
-/** Every half's float value, built on first use: the flows' weights are a million halves. */
-function halfTable(): Float32Array {
-  if (halves === null) {
-    halves = new Float32Array(65536);
-    for (let h = 0; h < 65536; h++) halves[h] = halfToFloat(h);
-  }
-  return halves;
-}
-
 /** A TensorProto (an initializer or a Constant's value). */
 export function decodeTensor(bytes: Uint8Array, model: string, context: string): { name: string; value: Tensor } {
   const t = parseMessage(bytes, model, context);
@@ -76,13 +56,10 @@ export function decodeTensor(bytes: Uint8Array, model: string, context: string):
   const width = type === 'float32' ? 4 : type === 'float16' ? 2 : type === 'int64' ? 8 : 1;
   if (raw !== undefined) {
     if (raw.length !== count * width) throw new FlagModelError(model, `${what}: ${raw.length} bytes for ${count} values of ${type}`);
-    // raw_data is little-endian, as every platform the library runs on; slice() aligns the copy.
-    if (type === 'float32') out.set(new Float32Array(raw.slice().buffer));
-    else if (type === 'float16') {
-      const table = halfTable();
-      const bits = new Uint16Array(raw.slice().buffer);
-      for (let i = 0; i < count; i++) out[i] = table[bits[i]];
-    } else if (type === 'int64') {
+    // raw_data is little-endian, as every platform the library runs on; the copy is aligned.
+    if (type === 'float32') out.set(new Float32Array(new Uint8Array(raw).buffer));
+    else if (type === 'float16') halvesToFloats(raw, 0, count, out as Float32Array);
+    else if (type === 'int64') {
       const view = new DataView(raw.buffer, raw.byteOffset, raw.length);
       for (let i = 0; i < count; i++) out[i] = Number(view.getBigInt64(i * 8, true));
     } else for (let i = 0; i < count; i++) out[i] = raw[i] !== 0 ? 1 : 0;
