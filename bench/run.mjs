@@ -1,31 +1,16 @@
-// `npm run bench` (see docs/bench.md). Node cannot load TypeScript here, so vite bundles the driver and
-// the Node bench into .cache/bench/build first, then the driver runs every step.
-import { dirname, join, resolve } from 'node:path';
-import { fileURLToPath, pathToFileURL } from 'node:url';
-import { build } from 'vite';
+// `npm run bench` (see docs/bench.md): the driver and the Node bench are bundled into .cache/bench/build
+// first, then the driver runs every step.
+import { join } from 'node:path';
+import { pathToFileURL } from 'node:url';
 import { ensureChromium } from '../scripts/chromium.mjs';
 import { ensurePythonEnv } from '../scripts/python-env.mjs';
+import { bundle, root } from './bundle.mjs';
 
-const root = resolve(dirname(fileURLToPath(import.meta.url)), '..');
 const outDir = join(root, '.cache', 'bench', 'build');
-
-await build({
-  configFile: false,
-  root,
-  publicDir: false,
-  logLevel: 'warn',
-  build: {
-    ssr: true,
-    outDir,
-    emptyOutDir: true,
-    target: 'node20',
-    minify: false,
-    rollupOptions: {
-      input: { driver: join(root, 'bench', 'driver.ts'), 'node-bench': join(root, 'bench', 'src', 'node.ts'), 'soak-node': join(root, 'bench', 'src', 'soak-node.ts') },
-      output: { entryFileNames: '[name].mjs' },
-    },
-  },
-});
+await bundle(
+  { driver: join(root, 'bench', 'driver.ts'), 'node-bench': join(root, 'bench', 'src', 'node.ts'), 'soak-node': join(root, 'bench', 'src', 'soak-node.ts') },
+  outDir,
+);
 
 const python = process.env.FLAG_PYTHON ?? ensurePythonEnv();
 const chromium = ensureChromium();
