@@ -67,15 +67,16 @@ describe('the packed library in a production app', () => {
     expect(wasm).toEqual([expect.stringMatching(/^assets\/ort-wasm-simd-threaded-[\w-]+\.wasm$/)]);
     expect(statSync(join(app.dist, wasm[0])).size).toBeLessThan(16e6);
     expect(files.filter((f) => /webgpu/.test(f) && !f.includes('no-webgpu'))).toEqual([]);
-    // Only the model set the app names (the default one), and the light body only.
+    // Only the model set the app names (the default one), the light body only, and no flow_normalize.onnx
+    // (only logLikelihood() reads it: flagAvatar({ likelihood: true })).
     expect(files.filter((f) => f.startsWith('assets/models/')).sort()).toEqual(
-      ['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'lra.onnx', 'manifest.json'].map((n) => `assets/models/${n}`),
+      ['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'lra.onnx', 'manifest.json'].map((n) => `assets/models/${n}`),
     );
     expect(files.reduce((a, f) => a + statSync(join(app.dist, f)).size, 0)).toBeLessThan(20e6);
     const entry = readFileSync(join(app.dist, 'index.html'), 'utf8').match(/src="\/([^"]+\.js)"/)?.[1];
     expect(entry).toBeDefined();
     expect(runtimeChunks).not.toContain(entry);
-    for (const name of ['manifest.json', 'lra.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'contacts.onnx', 'body-web.bin']) {
+    for (const name of ['manifest.json', 'lra.onnx', 'flow_generate.onnx', 'contacts.onnx', 'body-web.bin']) {
       expect(files).toContain(`assets/models/${name}`);
     }
   });
@@ -163,8 +164,9 @@ describe('the packed library in a production app', () => {
     expect(state.headError).toBeLessThan(1e-4);
     expect(state.numThreads).toBeGreaterThan(1);
     const models = installed.log.slice(from).filter((r) => r.path.startsWith('/node_modules/flag-avatar/dist/models/') && r.status === 200);
-    // The set's contact net comes with the other model files (feet: 'plant' reads it on the page).
-    expect(models.map((r) => r.path.split('/').pop()).sort()).toEqual(['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'lra.onnx', 'manifest.json']);
+    // The set's contact net comes with the other model files (feet: 'plant' reads it on the page); not
+    // flow_normalize.onnx, which waits for a logLikelihood().
+    expect(models.map((r) => r.path.split('/').pop()).sort()).toEqual(['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'lra.onnx', 'manifest.json']);
     expect(errors).toEqual([]);
   }, 300_000);
 });

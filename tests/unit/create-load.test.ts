@@ -131,7 +131,7 @@ describe('FlagAvatar.create with misbehaving servers', () => {
     expect(e).toMatchObject({ name: 'FlagTimeoutError', stage: 'assets' });
     await vi.waitFor(
       () => expect(cancelled.filter((u) => u.startsWith('/stall-assets/')).sort()).toEqual(
-        ['/stall-assets/body-web.bin', '/stall-assets/contacts.onnx', '/stall-assets/flow_generate.onnx', '/stall-assets/flow_normalize.onnx', '/stall-assets/lra.onnx'],
+        ['/stall-assets/body-web.bin', '/stall-assets/contacts.onnx', '/stall-assets/flow_generate.onnx', '/stall-assets/lra.onnx'],
       ),
       { timeout: 2000 },
     );

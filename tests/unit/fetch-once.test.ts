@@ -103,12 +103,17 @@ describe('fetchOnce', () => {
       const one = await FlagAvatar.create({ modelBaseUrl, warmup: 0 });
       const counted = () => [...hits].filter(([k]) => k.startsWith('models/')).reduce((s, [, n]) => s + n, 0);
       const before = counted();
-      expect(before).toBe(6); // manifest, three models, the contact net, body-web.bin
+      expect(before).toBe(5); // manifest, lra, flow_generate, the contact net, body-web.bin: not flow_normalize
       const two = await FlagAvatar.create({ modelBaseUrl, warmup: 0 });
       expect(counted()).toBe(before);
       const input = { head: { position: [0, 1.6, 0], quaternion: [0, 0, 0, 1] }, leftHand: null, rightHand: null } as const;
       const [r1, r2] = [await one.solve(input), await two.solve(input)];
       expect(r1.status === 'ok' && r2.status === 'ok' && Array.from(r1.joints)).toEqual(r2.status === 'ok' && Array.from(r2.joints));
+      // flow_normalize.onnx on the first logLikelihood(), once for both avatars and every later call.
+      const pose = r1.status === 'ok' ? r1.pose : new Float32Array(66);
+      const lls = [await one.logLikelihood(pose, input), await two.logLikelihood(pose, input), await one.logLikelihood(pose, input)];
+      expect(lls.every((x) => Number.isFinite(x) && Math.abs(x - lls[0]) <= 1e-3 * Math.max(1, Math.abs(lls[0])))).toBe(true);
+      expect(counted()).toBe(before + 1);
       await Promise.all([one.dispose(), two.dispose()]);
     } finally {
       await new Promise((done) => files.close(done));

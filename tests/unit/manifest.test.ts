@@ -5,9 +5,9 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { afterAll, beforeAll, describe, expect, it } from 'vitest';
-import { type CreateOptions, FlagLoadError } from '../../web/src/index.js';
+import { type CreateOptions, FlagAvatar, FlagLoadError } from '../../web/src/index.js';
 import { parseManifest } from '../../web/src/loading/manifest.js';
-import { createRejection, modelsDir, thrown } from './avatar-helpers.js';
+import { createRejection, modelsDir, ok, standing, thrown } from './avatar-helpers.js';
 
 const shipped = JSON.parse(readFileSync(join(modelsDir, 'manifest.json'), 'utf8')) as Record<string, unknown>;
 const URL_ = 'https://example.test/models/manifest.json';
@@ -110,10 +110,20 @@ describe('FlagAvatar.create: missing or corrupted assets give FlagLoadError nami
     for (const d of dirs) rmSync(d, { recursive: true, force: true });
   });
 
-  it('HTTP 404', async () => {
-    const e = await createError(httpBase);
-    expect(e.url).toBe(`${httpBase}flow_normalize.onnx`);
-    expect(e.message).toMatch(/HTTP 404/);
+  it('HTTP 404: create() does without flow_normalize.onnx; logLikelihood() names it and how to get it', async () => {
+    const avatar = await FlagAvatar.create({ modelBaseUrl: httpBase, warmup: 0 });
+    try {
+      const r = ok(await avatar.solve(standing));
+      for (let attempt = 0; attempt < 2; attempt++) {
+        const e = await avatar.logLikelihood(r.pose, standing).then(() => null, (x: unknown) => x);
+        expect(e).toBeInstanceOf(FlagLoadError);
+        expect((e as FlagLoadError).url).toBe(`${httpBase}flow_normalize.onnx`);
+        expect((e as FlagLoadError).message).toMatch(/HTTP 404 .*flagAvatar\(\{ likelihood: true \}\)/);
+      }
+      expect(ok(await avatar.solve(standing)).pose).toHaveLength(66); // the failure left the avatar as it was
+    } finally {
+      await avatar.dispose();
+    }
   });
 
   it('missing file and missing manifest on disk', async () => {

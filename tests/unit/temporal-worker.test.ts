@@ -94,4 +94,33 @@ describe('worker entry with a temporal model', () => {
     expect(missing).toMatchObject({ type: 'error', id: 3, error: { message: expect.stringMatching(/needs the window/) } });
     await reply({ type: 'dispose', id: 4 });
   });
+
+  it('opens without flow_normalize.onnx; the first likelihood request brings it, later ones need not', async () => {
+    const posted: { m: FromWorker; transfer?: Transferable[] }[] = [];
+    scope.postMessage = (m, transfer) => posted.push({ m, transfer });
+    scope.close = () => undefined;
+    scope.name = 'flag-avatar';
+    vi.resetModules();
+    await import('../../web/src/worker/worker.js');
+    const answers = () => posted.filter((p) => p.m.type !== 'busy');
+    const reply = async (msg: ToWorker): Promise<FromWorker> => {
+      const before = answers().length;
+      scope.onmessage!({ data: msg });
+      await vi.waitFor(() => expect(answers().length).toBeGreaterThan(before), { timeout: 20_000 });
+      return answers().at(-1)!.m;
+    };
+    const { normalize, ...without } = modelBytes();
+    expect(await reply({ type: 'init', id: 1, models: without, urls, runtime: { numThreads: 1 }, skeleton, temporal: SPEC })).toMatchObject({ type: 'ok', id: 1 });
+    const solved = (await reply({ type: 'solve', id: 2, request: request() })) as FromWorker & { type: 'ok' };
+    const likelihood = (id: number, bytes?: Uint8Array) => {
+      const r = request();
+      return reply({ type: 'logLikelihood', id, request: { frames: r.frames, betas: r.betas, poses: solved.batch!.pose, window: r.window, normalize: bytes } });
+    };
+    expect(await likelihood(3)).toMatchObject({ type: 'error', id: 3, error: { message: expect.stringMatching(/flow_normalize\.onnx was not given/) } });
+    const first = (await likelihood(4, normalize)) as FromWorker & { type: 'ok' };
+    const again = (await likelihood(5)) as FromWorker & { type: 'ok' };
+    expect(Number.isFinite(first.logLikelihood![0])).toBe(true);
+    expect(again.logLikelihood![0]).toBeCloseTo(first.logLikelihood![0], 3);
+    await reply({ type: 'dispose', id: 6 });
+  });
 });

@@ -26,15 +26,16 @@ describe('flagAvatar() Vite plugin', () => {
     expect(() => flagAvatar({ crossOriginIsolation: 'yes' as never })).toThrow(/options\.crossOriginIsolation/);
   });
 
-  it('copies only the model sets named, the light body unless fullBody, and names a wrong set', () => {
-    const to = (sets: string[], full = false) => modelFiles(MODELS, 'assets/models', sets, full).map(([, t]) => t).sort();
-    expect(to(['default'])).toEqual(['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'lra.onnx', 'manifest.json'].map((n) => `assets/models/${n}`));
+  it('copies only the model sets named, the light body unless fullBody, flow_normalize.onnx when asked, and names a wrong set', () => {
+    const to = (sets: string[], full = false, likelihood = false) => modelFiles(MODELS, 'assets/models', sets, full, likelihood).map(([, t]) => t).sort();
+    expect(to(['default'])).toEqual(['body-web.bin', 'contacts.onnx', 'flow_generate.onnx', 'lra.onnx', 'manifest.json'].map((n) => `assets/models/${n}`));
+    expect(to(['default', 'temporal'], false, true)).toEqual(expect.arrayContaining(['assets/models/flow_normalize.onnx', 'assets/models/temporal/flow_normalize.onnx']));
     const both = to(['default', 'temporal'], true);
     expect(both).toContain('assets/models/temporal/temporal.onnx');
     expect(both).toContain('assets/models/body.bin');
     expect(both.some((f) => f.includes('commercial'))).toBe(false);
     // A set alone still gets the body it reads from the folder above.
-    expect(to(['commercial'])).toEqual(['body-web.bin', ...['contacts.onnx', 'flow_generate.onnx', 'flow_normalize.onnx', 'lra.onnx', 'manifest.json'].map((n) => `commercial/${n}`)].map((n) => `assets/models/${n}`));
+    expect(to(['commercial'])).toEqual(['body-web.bin', ...['contacts.onnx', 'flow_generate.onnx', 'lra.onnx', 'manifest.json'].map((n) => `commercial/${n}`)].map((n) => `assets/models/${n}`));
     expect(() => to(['defualt'])).toThrow(/options\.models: unknown model set 'defualt'/);
     expect(() => flagAvatar({ models: [] })).toThrow(/options\.models/);
     const empty = mkdtempSync(join(tmpdir(), 'flag-vite-'));

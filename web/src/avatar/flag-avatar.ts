@@ -216,6 +216,8 @@ export class FlagAvatar {
     /** Threads the models run with: onnxruntime-web's WASM threads (1 in Node and in pages that are not cross-origin isolated); 1 with `backend: 'js'`. */
     readonly numThreads: number,
     private readonly streamState: StreamState,
+    /** Where flow_normalize.onnx is, for the first logLikelihood(), and whether to verify it. */
+    private readonly likelihoodModel: { readonly url: string; readonly verify: boolean },
   ) {
     this.temporal = manifest.temporal;
     this.queue = new LatestWinsQueue((job) => this.runner.solve(job.request));
@@ -291,13 +293,13 @@ export class FlagAvatar {
     const bodyUrl = resolveAsset(base, manifest.bodyBase + BODY_FILES[bodyKind]);
     // A set's contact net runs on this thread (the planted feet are stream state kept here), never in the worker.
     const contactsUrl = manifest.contacts ? resolveAsset(base, manifest.contacts.file) : undefined;
-    fetched.push(...Object.values(urls), bodyUrl, ...(contactsUrl ? [contactsUrl] : []));
-    const [lra, generate, normalize, bodyBytes, temporal, contactsBytes] = await deadline.run(
+    fetched.push(urls.lra, urls.generate, ...(temporalUrl ? [temporalUrl] : []), bodyUrl, ...(contactsUrl ? [contactsUrl] : []));
+    // flow_normalize.onnx waits for the first logLikelihood(): a page that only solves never fetches it.
+    const [lra, generate, bodyBytes, temporal, contactsBytes] = await deadline.run(
       'assets',
       Promise.all([
         fetchVerified(manifest, MODEL_FILES.lra, urls.lra, verify, signal),
         fetchVerified(manifest, MODEL_FILES.generate, urls.generate, verify, signal),
-        fetchVerified(manifest, MODEL_FILES.normalize, urls.normalize, verify, signal),
         fetchVerified(manifest, BODY_FILES[bodyKind], bodyUrl, verify, signal),
         temporalUrl ? fetchVerified(manifest, MODEL_FILES.temporal, temporalUrl, verify, signal) : Promise.resolve(undefined),
         manifest.contacts && contactsUrl ? fetchVerified(manifest, manifest.contacts.file, contactsUrl, verify, signal) : Promise.resolve(undefined),
@@ -311,14 +313,14 @@ export class FlagAvatar {
     if (body.version !== manifest.bodyVersion) {
       throw new FlagLoadError(bodyUrl, `body version ${body.version} does not match manifest.json (${manifest.bodyVersion})`);
     }
-    const models: ModelBytes = { lra, generate, normalize, ...(temporal ? { temporal } : {}) };
+    const models: ModelBytes = { lra, generate, ...(temporal ? { temporal } : {}) };
     const started = await deadline.run(
       'runtime',
       finishRuntime(worker, models, urls, runtime, body.skeleton, manifest.temporal, signal),
       (late) => late.runner.release(),
     );
     const streamState = new StreamState(postOptions, manifest.temporal, contacts);
-    const avatar = new FlagAvatar(started.runner, offsets, defaultBetas, manifest, body, started.worker, started.numThreads, streamState);
+    const avatar = new FlagAvatar(started.runner, offsets, defaultBetas, manifest, body, started.worker, started.numThreads, streamState, { url: urls.normalize, verify });
     try {
       await deadline.run('warmup', avatar.warmUp(warmup));
     } catch (e) {
@@ -431,8 +433,25 @@ export class FlagAvatar {
     }
     // No history here: a temporal model scores the frame as a cold start, like solveBatch().
     const window = this.temporal ? coldWindows(frames, 1, this.temporal.window) : undefined;
-    const ll = await this.runner.logLikelihood({ frames, betas: Float64Array.from(betas), poses, window });
+    const normalize = this.normalizeGiven ? undefined : await this.normalizeBytes();
+    const ll = await this.runner.logLikelihood({ frames, betas: Float64Array.from(betas), poses, window, normalize });
+    this.normalizeGiven = true;
     return ll[0];
+  }
+
+  private normalizeGiven = false;
+  private normalizeFetch: Promise<Uint8Array> | null = null;
+
+  /** flow_normalize.onnx, fetched and checked once (a failed fetch is tried again on the next call). */
+  private normalizeBytes(): Promise<Uint8Array> {
+    const { url, verify } = this.likelihoodModel;
+    this.normalizeFetch ??= fetchVerified(this.manifest, MODEL_FILES.normalize, url, verify).catch((e: unknown) => {
+      this.normalizeFetch = null;
+      // Bundled apps leave it out unless asked for (it serves only this call): say how to get it.
+      if (!(e instanceof FlagLoadError) || !/HTTP 404|file not found|got an HTML page/.test(e.message)) throw e;
+      throw new FlagLoadError(e.url, `${e.message.slice(e.url.length + 2)} (logLikelihood() reads it; an app built with flag-avatar/vite copies it with flagAvatar({ likelihood: true }))`, { cause: e });
+    });
+    return this.normalizeFetch;
   }
 
   /** Stops the models (and the worker). Waiting and running solves reject with FlagDisposedError. */

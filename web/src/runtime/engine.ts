@@ -58,6 +58,8 @@ export interface LikelihoodRequest {
   readonly poses: Float32Array;
   /** As in SolveRequest. */
   readonly window?: TemporalWindow;
+  /** flow_normalize.onnx, with the first requests: the page fetches it on the first logLikelihood(). */
+  readonly normalize?: Uint8Array;
 }
 
 /** Out-of-distribution reasons, one bit each in `SolveBatch.flags`. */
@@ -175,6 +177,7 @@ export class Engine {
   }
 
   private async likelihoodNow(req: LikelihoodRequest): Promise<Float64Array> {
+    if (req.normalize) this.models.provideNormalize(req.normalize);
     const n = req.frames.length / FRAME_STRIDE;
     const { cond } = await this.condition(req.frames, req.betas, n, req.window);
     const { z, logdet } = await this.models.encode(req.poses, cond);

@@ -42,7 +42,8 @@ export interface RuntimeOptions {
 export interface ModelBytes {
   readonly lra: Uint8Array;
   readonly generate: Uint8Array;
-  readonly normalize: Uint8Array;
+  /** flow_normalize.onnx: here, or later through `provideNormalize()`; only `encode()` reads it. */
+  readonly normalize?: Uint8Array;
   /** temporal.onnx, for a temporal model set only. */
   readonly temporal?: Uint8Array;
 }
@@ -298,11 +299,12 @@ export class FlagModels {
   onRun: (() => void) | null = null;
   // flow_normalize.onnx serves only logLikelihood(): opened on its first call, not before the first solve.
   private normalize: Promise<ModelSession> | null = null;
+  private normalizeBytes: Uint8Array | undefined;
   private released = false;
 
   private constructor(
     private readonly backend: Backend,
-    private readonly openModel: (key: ModelKey) => Promise<ModelSession>,
+    private readonly openModel: (key: ModelKey, model: Uint8Array | undefined) => Promise<ModelSession>,
     private readonly lra: ModelSession,
     private readonly generate: ModelSession,
     private readonly window: ModelSession | null,
@@ -339,9 +341,14 @@ export class FlagModels {
       await Promise.allSettled(opened.map((s) => s.release()));
       throw e;
     }
-    // Only flow_normalize.onnx's bytes stay referenced until it is opened.
-    const normalize = bytes.normalize;
-    return new FlagModels(backend, (key) => open(key, key === 'normalize' ? normalize : undefined), opened[0], opened[1], opened[2] ?? null, temporal);
+    const models = new FlagModels(backend, open, opened[0], opened[1], opened[2] ?? null, temporal);
+    if (bytes.normalize) models.provideNormalize(bytes.normalize);
+    return models;
+  }
+
+  /** flow_normalize.onnx's bytes, for the first `encode()` (kept only until it opens; later ones ignored). */
+  provideNormalize(bytes: Uint8Array): void {
+    if (!this.normalize) this.normalizeBytes ??= bytes;
   }
 
   /** Threads the backend runs the models with (onnxruntime-web's, for 'auto'). */
@@ -410,7 +417,12 @@ export class FlagModels {
   private normalizeSession(): Promise<ModelSession> {
     if (this.released) return Promise.reject(new FlagError('the models have been released'));
     if (!this.normalize) {
-      const opening = this.openModel('normalize');
+      const bytes = this.normalizeBytes;
+      if (!bytes) return Promise.reject(new FlagError('flow_normalize.onnx was not given: logLikelihood() needs it'));
+      const opening = this.openModel('normalize', bytes);
+      opening.then(() => {
+        if (this.normalize === opening) this.normalizeBytes = undefined;
+      }, () => undefined);
       // A failed open is not kept: the next call reports it again rather than a stale promise.
       opening.catch(() => {
         if (this.normalize === opening) this.normalize = null;

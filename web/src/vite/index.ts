@@ -1,5 +1,6 @@
 // `flag-avatar/vite`: the Vite settings an app needs for the library, as one plugin. It copies the model
-// sets the app names into the build where the library looks by default, serves `vite` and `vite
+// sets the app names into the build where the library looks by default (flow_normalize.onnx, which only
+// logLikelihood() reads, when asked for), serves `vite` and `vite
 // preview` cross-origin isolated (WASM threads need it), builds workers as ES modules (the library's
 // worker loads onnxruntime-web with a dynamic import), keeps onnxruntime-web's WebGPU build (and its
 // 29 MB WASM) out of an app that does not ask for it, and keeps the dev server from pre-bundling the
@@ -30,6 +31,12 @@ export interface FlagAvatarPluginOptions {
   models?: readonly FlagModelSet[];
   /** Also copy `body.bin`, the full-resolution mesh (`body: 'full'`), about 2 MB. Default false. */
   fullBody?: boolean;
+  /**
+   * Also copy each set's `flow_normalize.onnx` (1.5 MB), which only `logLikelihood()` reads (fetched on
+   * its first call). Default false: a `logLikelihood()` in a build without it fails with a
+   * `FlagLoadError` that names this option.
+   */
+  likelihood?: boolean;
   /**
    * Serve `vite` and `vite preview` with `Cross-Origin-Opener-Policy: same-origin` and this
    * `Cross-Origin-Embedder-Policy`, so the page is cross-origin isolated and onnxruntime-web can use
@@ -82,6 +89,8 @@ export const WEBGPU_NOT_BUILT =
   "onnxruntime-web's WebGPU build is not in this app: enable it with flagAvatar({ webgpu: true }) in vite.config";
 
 const NO_WEBGPU_ID = '\0flag-avatar:no-webgpu';
+// The flow's inverse direction, read by logLikelihood() alone.
+const LIKELIHOOD_FILE = 'flow_normalize.onnx';
 // Every file of a model set the library may fetch; body meshes live in the default set's folder.
 const isModelFile = (name: string): boolean => name.endsWith('.onnx') || name === 'manifest.json';
 
@@ -111,7 +120,7 @@ function webgpuStub(dist: string): ResolvePlugin {
 }
 
 /** The `(from, to)` pairs of every file the named sets need, below `dir` in the build. */
-export function modelFiles(root: string, dir: string, sets: readonly string[], fullBody: boolean): [string, string][] {
+export function modelFiles(root: string, dir: string, sets: readonly string[], fullBody: boolean, likelihood = false): [string, string][] {
   const out: [string, string][] = [];
   for (const set of new Set(sets)) {
     if (!isModelSet(set)) {
@@ -120,7 +129,8 @@ export function modelFiles(root: string, dir: string, sets: readonly string[], f
     const sub = MODEL_FOLDERS[set].replace(/\/$/, '');
     const from = join(root, sub);
     if (!existsSync(join(from, 'manifest.json'))) throw new TypeError(`flagAvatar(): options.models: no model set '${set}' at ${from}`);
-    for (const name of readdirSync(from).filter(isModelFile).sort()) out.push([join(from, name), sub ? `${dir}/${sub}/${name}` : `${dir}/${name}`]);
+    const files = readdirSync(from).filter((n) => isModelFile(n) && (likelihood || n !== LIKELIHOOD_FILE));
+    for (const name of files.sort()) out.push([join(from, name), sub ? `${dir}/${sub}/${name}` : `${dir}/${name}`]);
   }
   // Every set reads its body from the default set's folder (the other manifests' body_base is '../').
   for (const name of ['body-web.bin', ...(fullBody ? ['body.bin'] : [])]) out.push([join(root, name), `${dir}/${name}`]);
@@ -172,7 +182,7 @@ export function flagAvatar(options: FlagAvatarPluginOptions = {}): FlagAvatarVit
       return stub ? stub.load(id) : null;
     },
     generateBundle() {
-      for (const [from, to] of modelFiles(join(dist, 'models'), dir as string, sets, options.fullBody === true)) {
+      for (const [from, to] of modelFiles(join(dist, 'models'), dir as string, sets, options.fullBody === true, options.likelihood === true)) {
         this.emitFile({ type: 'asset', fileName: to, source: readFileSync(from) });
       }
     },

@@ -79,7 +79,7 @@ export class WorkerRunner implements Runner {
       if (signal?.aborted) onAbort();
       signal?.addEventListener('abort', onAbort);
       // Model bytes are transferred, not copied: the page has no further use for them.
-      const buffers = [models.lra.buffer, models.generate.buffer, models.normalize.buffer, ...(models.temporal ? [models.temporal.buffer] : [])] as ArrayBuffer[];
+      const buffers = [models.lra, models.generate, models.normalize, models.temporal].flatMap((m) => (m ? [m.buffer] : [])) as ArrayBuffer[];
       const reply = await this.call({ type: 'init', id: 0, models, urls, runtime, skeleton, temporal }, buffers);
       this.numThreads = reply.numThreads ?? 1;
       this.watching = true;
