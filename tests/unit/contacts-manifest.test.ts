@@ -8,7 +8,7 @@ import { tmpdir } from 'node:os';
 import { join } from 'node:path';
 import { pathToFileURL } from 'node:url';
 import { afterAll, describe, expect, it } from 'vitest';
-import { FlagAvatar, FlagLoadError, type FootContacts, KinematicContacts } from '../../web/src/index.js';
+import { FlagAvatar, FlagLoadError, type FootContacts, KinematicContacts, MODEL_FOLDERS } from '../../web/src/index.js';
 import { FlagModelError } from '../../web/src/errors/index.js';
 import { CONTACT_FEATURES, ContactNet, LearnedContacts } from '../../web/src/feet/index.js';
 import { parseManifest } from '../../web/src/loading/manifest.js';
@@ -38,7 +38,7 @@ describe("manifest.json's contacts entry", () => {
   });
 
   it('reads every shipped set: each has a net, listed among its files', () => {
-    for (const set of ['', 'commercial', 'temporal']) {
+    for (const set of Object.values(MODEL_FOLDERS)) {
       const m = parseManifest(read(set), URL_);
       expect(m.contacts).not.toBeNull();
       expect(m.files.map((f) => f.name)).toContain(m.contacts!.file);

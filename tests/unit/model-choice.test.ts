@@ -1,8 +1,10 @@
 // The shipped model sets: the default weights, the commercial-use ones (trained without the CC BY-NC
-// data) and the temporal ones, chosen with create({ model }).
+// data), the temporal ones and the commercial-use temporal ones, chosen with create({ model }).
+import { existsSync, readdirSync } from 'node:fs';
+import { join } from 'node:path';
 import { describe, expect, it } from 'vitest';
-import { FlagAvatar, FlagInputError, type SolvedPose, type TrackingInput } from '../../web/src/index.js';
-import { modelBaseUrl } from './avatar-helpers.js';
+import { FlagAvatar, FlagInputError, MODEL_FOLDERS, MODEL_SETS, type SolvedPose, type TrackingInput } from '../../web/src/index.js';
+import { modelBaseUrl, modelsDir } from './avatar-helpers.js';
 
 const standing: TrackingInput = {
   head: { position: [0, 1.62, 0], quaternion: [0, 0, 0, 1] },
@@ -43,6 +45,24 @@ describe('create({ model })', () => {
     } finally {
       await tem.dispose();
     }
+  });
+
+  it('every set MODEL_SETS names ships in its folder and loads by name; every folder is a named set', async () => {
+    const folders = readdirSync(modelsDir, { withFileTypes: true }).filter((e) => e.isDirectory()).map((e) => `${e.name}/`);
+    expect(folders.sort()).toEqual(Object.values(MODEL_FOLDERS).filter((f) => f !== '').sort());
+    const versions = new Set<string>();
+    for (const model of MODEL_SETS) {
+      expect(existsSync(join(modelsDir, MODEL_FOLDERS[model], 'manifest.json'))).toBe(true);
+      const avatar = await FlagAvatar.create({ modelBaseUrl, model, warmup: 0 });
+      try {
+        versions.add(avatar.manifest.modelVersion);
+        expect(avatar.temporal !== null).toBe(model.includes('temporal'));
+        expect(((await avatar.solve(standing, { time: 0 })) as SolvedPose).status).toBe('ok');
+      } finally {
+        await avatar.dispose();
+      }
+    }
+    expect(versions.size).toBe(MODEL_SETS.length); // four sets of weights, not one under four names
   });
 
   it('rejects an unknown model set, naming the option', async () => {
