@@ -69,7 +69,8 @@ describe('worker entry with a temporal model', () => {
     delete scope.close;
   });
 
-  it('opens the set and solves with the window it is sent; without one the request fails', async () => {
+  /** The worker entry loaded on this scope; `reply` sends a message and waits for its answer. */
+  async function workerEntry(): Promise<(msg: ToWorker) => Promise<FromWorker>> {
     const posted: { m: FromWorker; transfer?: Transferable[] }[] = [];
     scope.postMessage = (m, transfer) => posted.push({ m, transfer });
     scope.close = () => undefined;
@@ -78,12 +79,16 @@ describe('worker entry with a temporal model', () => {
     await import('../../web/src/worker/worker.js');
     // A slow solve posts 'busy' heartbeats between answers, so count answers only.
     const answers = () => posted.filter((p) => p.m.type !== 'busy');
-    const reply = async (msg: ToWorker): Promise<FromWorker> => {
+    return async (msg) => {
       const before = answers().length;
       scope.onmessage!({ data: msg });
       await vi.waitFor(() => expect(answers().length).toBeGreaterThan(before), { timeout: 20_000 });
       return answers().at(-1)!.m;
     };
+  }
+
+  it('opens the set and solves with the window it is sent; without one the request fails', async () => {
+    const reply = await workerEntry();
     expect(await reply({ type: 'init', id: 1, models: modelBytes(), urls, runtime: { numThreads: 1 }, skeleton, temporal: SPEC })).toMatchObject({ type: 'ok', id: 1 });
     const ok = await reply({ type: 'solve', id: 2, request: request() });
     expect(ok.type).toBe('ok');
@@ -96,19 +101,7 @@ describe('worker entry with a temporal model', () => {
   });
 
   it('opens without flow_normalize.onnx; the first likelihood request brings it, later ones need not', async () => {
-    const posted: { m: FromWorker; transfer?: Transferable[] }[] = [];
-    scope.postMessage = (m, transfer) => posted.push({ m, transfer });
-    scope.close = () => undefined;
-    scope.name = 'flag-avatar';
-    vi.resetModules();
-    await import('../../web/src/worker/worker.js');
-    const answers = () => posted.filter((p) => p.m.type !== 'busy');
-    const reply = async (msg: ToWorker): Promise<FromWorker> => {
-      const before = answers().length;
-      scope.onmessage!({ data: msg });
-      await vi.waitFor(() => expect(answers().length).toBeGreaterThan(before), { timeout: 20_000 });
-      return answers().at(-1)!.m;
-    };
+    const reply = await workerEntry();
     const { normalize, ...without } = modelBytes();
     expect(await reply({ type: 'init', id: 1, models: without, urls, runtime: { numThreads: 1 }, skeleton, temporal: SPEC })).toMatchObject({ type: 'ok', id: 1 });
     const solved = (await reply({ type: 'solve', id: 2, request: request() })) as FromWorker & { type: 'ok' };
