@@ -77,7 +77,8 @@ describe('DataChannelTransport between two pages', () => {
       const connected = window.__connect('answer');
       const lib = await import(core);
       const { AvatarRoom, DataChannelTransport, connectRoom } = await import(net);
-      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1, warmup: 2 });
+      // The room's pace is onnxruntime's: 'auto' would run the first seconds' batches in the slower TypeScript engine.
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1, warmup: 2, backend: 'onnxruntime' });
       const { channel } = await connected;
       const room = new AvatarRoom(avatar, { bufferMs: 50 });
       connectRoom(room, new DataChannelTransport(channel, 'alice'));

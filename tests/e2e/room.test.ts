@@ -64,7 +64,8 @@ describe('a room of two pages over BroadcastChannel', () => {
     await receiver.evaluate(`(async ([core, net, bufferMs]) => {
       const lib = await import(core);
       const { AvatarRoom, BroadcastChannelTransport, connectRoom } = await import(net);
-      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1, warmup: 4 });
+      // The room's pace is onnxruntime's: 'auto' would run the first seconds' batches in the slower TypeScript engine.
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1, warmup: 4, backend: 'onnxruntime' });
       const room = new AvatarRoom(avatar, { bufferMs });
       const transport = new BroadcastChannelTransport('e2e', 'bob');
       connectRoom(room, transport);

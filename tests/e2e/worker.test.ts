@@ -37,6 +37,8 @@ describe('FlagAvatar with worker: true in Chromium', () => {
   let errors: string[];
   useDevServerPage((s) => ({ page, errors } = s));
 
+  // backend 'onnxruntime' on both sides: 'auto' would set the TypeScript engine's first solves against
+  // onnxruntime's, which agree to float32 rounding, not to the bit these comparisons ask.
   it('solves in a module worker, supersedes bursts, keeps error classes', async () => {
     // Passed as source text so the test runner's transforms never touch the browser-side import().
     const outcome = (await page.evaluate(`(async (src) => {
@@ -46,12 +48,12 @@ describe('FlagAvatar with worker: true in Chromium', () => {
         leftHand: { position: [-0.1, 1.1, -0.6], quaternion: [0, 0, 0, 1] },
         rightHand: { tracked: false },
       };
-      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: true, numThreads: 1 });
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: true, numThreads: 1, backend: 'onnxruntime' });
       const first = await avatar.solve(input, { latent: 'sample', samples: 4, seed: 3 });
       if (first.status !== 'ok') throw new Error('first solve superseded');
       const burst = await Promise.all([0, 1, 2, 3].map((i) => avatar.solve({ ...input, head: { ...input.head, position: [0.2, 1.6 - i * 0.01, -0.3] } })));
       // Same request on the page's own thread: the worker must give the same numbers.
-      const local = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1 });
+      const local = await lib.FlagAvatar.create({ modelBaseUrl: '/models/', worker: false, numThreads: 1, backend: 'onnxruntime' });
       const here = await local.solve(input, { latent: 'sample', samples: 4, seed: 3 });
       if (here.status !== 'ok') throw new Error('local solve superseded');
       let maxDiff = 0;
@@ -141,7 +143,7 @@ describe('FlagAvatar with worker: true in Chromium', () => {
         };
       };
       const options = (i) => ({ time: 1000 + i * 1000 / 30, fit: 'latent+ik', smooth: true });
-      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: true, numThreads: 1, warmup: 2 });
+      const avatar = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: true, numThreads: 1, warmup: 2, backend: 'onnxruntime' });
       const results = [];
       for (let i = 0; i < 60; i++) results.push(await avatar.solve(frame(i), options(i)));
       const ok = results.filter((r) => r.status === 'ok');
@@ -153,7 +155,7 @@ describe('FlagAvatar with worker: true in Chromium', () => {
       const afterReset = await avatar.solve(frame(60), options(60));
       const next = await avatar.solve(frame(61), options(61));
       // The same stream on the page's own thread: the windows must have crossed unchanged.
-      const local = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: false, numThreads: 1, warmup: 0 });
+      const local = await lib.FlagAvatar.create({ modelBaseUrl: '/models/temporal/', worker: false, numThreads: 1, warmup: 0, backend: 'onnxruntime' });
       let here;
       for (let i = 0; i < 60; i++) here = await local.solve(frame(i), options(i));
       let maxDiff = 0;
