@@ -10,6 +10,7 @@ import { loadRuntime } from '../../web/src/runtime/flag-models.js';
 import { modelsDir, thrown } from './avatar-helpers.js';
 import { loadFixture } from './fixtures.js';
 import { bytesField, intField, str } from './protobuf-writer.js';
+import { rng } from './rigs.js';
 
 function onnxFiles(dir: string): string[] {
   return readdirSync(dir).flatMap((f) => {
@@ -19,17 +20,6 @@ function onnxFiles(dir: string): string[] {
 }
 const FILES = onnxFiles(modelsDir).map((p) => relative(modelsDir, p)).sort();
 
-/** Seeded uniform [0, 1) (mulberry32). */
-function rng(seed: number): () => number {
-  let a = seed >>> 0;
-  return () => {
-    a = (a + 0x6d2b79f5) >>> 0;
-    let t = a;
-    t = Math.imul(t ^ (t >>> 15), t | 1);
-    t ^= t + Math.imul(t ^ (t >>> 7), t | 61);
-    return ((t ^ (t >>> 14)) >>> 0) / 4294967296;
-  };
-}
 
 interface FixtureTensor {
   shape: number[];
