@@ -4,7 +4,7 @@ import { afterAll, describe, expect, it } from 'vitest';
 import { FlagAvatar, type TrackingInput } from '../../web/src/index.js';
 import { FlagInputError } from '../../web/src/errors/index.js';
 import { createRejection, loadShippedModels, modelBaseUrl, ok } from './avatar-helpers.js';
-import type { Condition } from '../../web/src/runtime/flag-models.js';
+import { backendOf, type Condition } from '../../web/src/runtime/flag-models.js';
 
 /** Frame i of a person walking forward while turning, hands swinging (WebXR frame, 30 Hz). */
 function frame(i: number): TrackingInput {
@@ -74,9 +74,9 @@ describe("backend: 'auto'", () => {
     handVisible: new Float32Array([1, 1, 1, 0]),
   };
 
-  it('runs the first solves in the TypeScript engine, then every model in onnxruntime-web, and is the default', async () => {
+  it('runs the first solves in the TypeScript engine, then every model in onnxruntime-web', async () => {
     const z = new Float32Array(2 * 66).map((_, i) => 0.3 * Math.sin(i));
-    const auto = await loadShippedModels('', { numThreads: 1 });
+    const auto = await loadShippedModels('', { numThreads: 1, backend: 'auto' });
     const before = await auto.decode(z, condition);
     const [js, ort] = await Promise.all([loadShippedModels('', { backend: 'js' }), loadShippedModels('', { backend: 'onnxruntime', numThreads: 1 })]);
     try {
@@ -95,6 +95,8 @@ describe("backend: 'auto'", () => {
       await auto.handover();
       expect(Array.from((await auto.encode(pose, condition)).z)).toEqual(Array.from((await ort.encode(pose, condition)).z));
       expect(auto.numThreads).toBe(1);
+      expect(backendOf({})).toBe('onnxruntime'); // in Node; 'auto' is the browsers' default
+      expect(backendOf({ executionProviders: ['wasm'] })).toBe('onnxruntime');
     } finally {
       await Promise.all([js.release(), ort.release(), auto.release()]);
     }

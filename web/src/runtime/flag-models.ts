@@ -14,13 +14,13 @@ export type InferenceBackend = 'auto' | 'js' | 'onnxruntime';
 export interface RuntimeOptions {
   /**
    * What runs the models.
-   * - `'auto'` (the default unless `executionProviders` is given): the models open at once in the
+   * - `'auto'` (the default in browsers unless `executionProviders` is given): the models open at once in the
    *   library's TypeScript engine, which runs the first solves, while onnxruntime-web loads in the
    *   background; from the moment it has opened a model, that model runs there. Both compute in float32
    *   and agree to its rounding (the parity tests), so the handover does not show. The first pose comes
    *   without waiting for the 14.8 MB WASM (seconds on a first visit, a second even from cache). If
    *   onnxruntime-web cannot start (a blocked WASM fetch, say), the TypeScript engine keeps running.
-   * - `'onnxruntime'` (the default when `executionProviders` is given): onnxruntime-web only, with
+   * - `'onnxruntime'` (the default in Node, and when `executionProviders` is given): onnxruntime-web only, with
    *   threads where the page is cross-origin isolated and WebGPU if asked for; create() waits for it.
    * - `'js'`: the TypeScript engine only: onnxruntime-web is never imported nor its WASM fetched, and
    *   the models open in milliseconds, but each run takes several times as long (no SIMD, one thread;
@@ -156,7 +156,8 @@ export async function prepareRuntime(options: RuntimeOptions = {}): Promise<void
 
 /** `options.backend`, checked, with its default. */
 export function backendOf(options: RuntimeOptions): InferenceBackend {
-  const backend = options.backend ?? (options.executionProviders === undefined ? 'auto' : 'onnxruntime');
+  // Node reads the WASM from disk in a second and serves batches: onnxruntime from the start there.
+  const backend = options.backend ?? (options.executionProviders === undefined && !isNode() ? 'auto' : 'onnxruntime');
   if (backend !== 'auto' && backend !== 'js' && backend !== 'onnxruntime') {
     throw new FlagInputError('options.backend', `expected 'auto', 'js' or 'onnxruntime', got ${describe(backend)}`);
   }
