@@ -26,32 +26,34 @@ export function attr(ctx: BuildContext, name: string): Attribute | undefined {
   return ctx.node.attributes.get(name);
 }
 
-export function attrInt(ctx: BuildContext, name: string, fallback: number): number {
-  const a = attr(ctx, name);
-  if (a === undefined) return fallback;
-  if (a.kind !== 'int') throw ctx.fail(`attribute '${name}' is not an int`);
-  return a.value;
-}
+type AttrValues = { [A in Attribute as A['kind']]: A['value'] };
+type AttrValue<K extends Attribute['kind']> = AttrValues[K];
 
-export function attrFloat(ctx: BuildContext, name: string, fallback: number): number {
-  const a = attr(ctx, name);
-  if (a === undefined) return fallback;
-  if (a.kind !== 'float') throw ctx.fail(`attribute '${name}' is not a float`);
-  return a.value;
-}
-
-export function attrInts(ctx: BuildContext, name: string): readonly number[] | undefined {
+/** Attribute `name` when it is of `kind`; undefined when absent; an error naming `what` it should be. */
+function typedAttr<K extends Attribute['kind']>(ctx: BuildContext, name: string, kind: K, what: string): AttrValue<K> | undefined {
   const a = attr(ctx, name);
   if (a === undefined) return undefined;
-  if (a.kind !== 'ints') throw ctx.fail(`attribute '${name}' is not a list of ints`);
-  return a.value;
+  if (a.kind !== kind) throw ctx.fail(`attribute '${name}' is not ${what}`);
+  return (a as { readonly value: unknown }).value as AttrValue<K>;
 }
 
-export function attrString(ctx: BuildContext, name: string, fallback: string): string {
-  const a = attr(ctx, name);
-  if (a === undefined) return fallback;
-  if (a.kind !== 'string') throw ctx.fail(`attribute '${name}' is not a string`);
-  return a.value;
+export const attrInt = (ctx: BuildContext, name: string, fallback: number): number => typedAttr(ctx, name, 'int', 'an int') ?? fallback;
+
+export const attrFloat = (ctx: BuildContext, name: string, fallback: number): number => typedAttr(ctx, name, 'float', 'a float') ?? fallback;
+
+export const attrInts = (ctx: BuildContext, name: string): readonly number[] | undefined => typedAttr(ctx, name, 'ints', 'a list of ints');
+
+export const attrString = (ctx: BuildContext, name: string, fallback: string): string => typedAttr(ctx, name, 'string', 'a string') ?? fallback;
+
+/** Row-major strides of `dims`: how far one step along each axis moves in the flat data. */
+export function rowStrides(dims: readonly number[]): number[] {
+  const strides = new Array<number>(dims.length);
+  let s = 1;
+  for (let i = dims.length - 1; i >= 0; i--) {
+    strides[i] = s;
+    s *= dims[i];
+  }
+  return strides;
 }
 
 /** Input `i`, which the operator cannot do without. */

@@ -1,7 +1,7 @@
 // Operators that move values without computing new ones: shapes, views, copies and padding.
 import { allocate, type DType, size, type Tensor, tensor } from '../tensor.js';
 import { broadcastDims, mapper } from './broadcast.js';
-import { attr, attrInt, attrInts, attrString, axis, type BuildContext, type Builder, ints, need, shapeText } from './kernel.js';
+import { attr, attrInt, attrInts, attrString, axis, type BuildContext, type Builder, ints, need, rowStrides, shapeText } from './kernel.js';
 
 /** The same data under other dims: no copy (a node never writes its inputs). */
 const view = (t: Tensor, dims: readonly number[]): Tensor => tensor(t.type, dims, t.data);
@@ -123,12 +123,7 @@ function strided(x: Tensor, dims: readonly number[], start: readonly number[], s
   const y = out.alloc(x.type === 'float16' ? 'float32' : x.type, dims);
   const n = y.data.length;
   if (n === 0) return y;
-  const strides = new Array<number>(rank);
-  let s = 1;
-  for (let i = rank - 1; i >= 0; i--) {
-    strides[i] = s;
-    s *= x.dims[i];
-  }
+  const strides = rowStrides(x.dims);
   const counter = new Array<number>(rank).fill(0);
   let offset = 0;
   for (let i = 0; i < rank; i++) offset += start[i] * strides[i];
@@ -188,12 +183,7 @@ export const Transpose: Builder = (ctx) => {
     const rank = x.dims.length;
     const perm = fixed ?? x.dims.map((_, i) => rank - 1 - i);
     if (perm.length !== rank || new Set(perm).size !== rank || perm.some((p) => p < 0 || p >= rank)) throw ctx.fail(`perm [${perm.join(', ')}] for rank ${rank}`);
-    const strides = new Array<number>(rank);
-    let s = 1;
-    for (let i = rank - 1; i >= 0; i--) {
-      strides[i] = s;
-      s *= x.dims[i];
-    }
+    const strides = rowStrides(x.dims);
     const dims = perm.map((p) => x.dims[p]);
     const y = out.alloc(x.type === 'float16' ? 'float32' : x.type, dims);
     const n = y.data.length;
@@ -277,12 +267,7 @@ export const Pad: Builder = (ctx) => {
     const y = out.alloc(x.type === 'float16' ? 'float32' : x.type, dims);
     y.data.fill(value);
     const n = y.data.length;
-    const inStrides = new Array<number>(rank);
-    let s = 1;
-    for (let i = rank - 1; i >= 0; i--) {
-      inStrides[i] = s;
-      s *= x.dims[i];
-    }
+    const inStrides = rowStrides(x.dims);
     const counter = new Array<number>(rank).fill(0);
     for (let o = 0; o < n; o++) {
       let p = 0;
