@@ -427,3 +427,15 @@ def test_a_split_hash_is_of_its_arrays_not_of_the_file(tmp_path: Path) -> None:
     # Labels derived from the frames (contacts, floor) leave the identity of the frames as it was.
     np.savez(tmp_path / "d.npz", **arrays, contacts=np.ones((2, 4), np.uint8), floor=np.zeros(2, np.float32))
     assert split_sha256(tmp_path / "d.npz") == split_sha256(tmp_path / "a.npz")
+
+
+def test_device_only_rewrites_the_section_of_the_same_model_and_refuses_another(workspace, tmp_path, capsys):
+    assert cli.main(_args(workspace, tmp_path)) == 0
+    before = json.loads((tmp_path / "results.json").read_text())
+    assert cli.main([*_args(workspace, tmp_path), "--device-only"]) == 0
+    after = json.loads((tmp_path / "results.json").read_text())
+    assert after["methods"] == before["methods"] and after["model_sha256"] == before["model_sha256"]
+    assert "device" in after["timing_s"]
+    other = _args(workspace, tmp_path, **{"--checkpoint": workspace / "ablation.pt"})
+    assert cli.main([*other, "--device-only"]) == 2
+    assert "another model or split" in capsys.readouterr().err

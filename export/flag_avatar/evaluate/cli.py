@@ -231,9 +231,10 @@ def _temporal_artifacts(args: argparse.Namespace) -> dict[str, str | None]:
             "temporal_regressor": display(reg) if reg.is_file() else None}
 
 
-def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: Split, train_sha: str,
-            log: Callable[[str], None]) -> dict | None:
-    """The device section (evaluate/device.py) on --device-frames of the split, or None."""
+def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: Split, main: np.ndarray,
+            train_sha: str, log: Callable[[str], None]) -> dict | None:
+    """The device section (evaluate/device.py): the temporal rows on the main table's frames `main`, the
+    stream on --device-frames of the split; or None."""
     if args.device_frames <= 0 or not isinstance(body, BodyModel):
         return None
     flag = TemporalFlag.load(args.temporal_checkpoint) if args.temporal_checkpoint.is_file() else None
@@ -241,9 +242,8 @@ def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: 
     if args.temporal_regressor.is_file():
         reg, meta = temporal_store.load(args.temporal_regressor)
         regressor = reg if meta.get("train_sha256") == train_sha else None
-    main = select_frames(full, args.max_frames, args.window, args.seed)
     stream = select_frames(full, args.device_frames, args.window, args.seed + 4)
-    return device.device_section(body, model, flag, regressor, full, main.indices, stream.indices,
+    return device.device_section(body, model, flag, regressor, full, main, stream.indices,
                                  LatentFitConfig(iterations=args.fit_iterations), args.seed, log)
 
 
@@ -374,7 +374,7 @@ def run(args: argparse.Namespace, log: Callable[[str], None] = print) -> dict:
     )
     stage("optimisation", t0)
     t0 = time.perf_counter()
-    device_block = _device(args, body, model, full_split, train_sha, log)
+    device_block = _device(args, body, model, full_split, selection.indices, train_sha, log)
     stage("device", t0)
 
     t0 = time.perf_counter()
@@ -478,8 +478,9 @@ def device_only(args: argparse.Namespace, log: Callable[[str], None] = print) ->
     t0 = time.perf_counter()
     body = load_body(args.body)
     full = open_split(args.data, args.split)
-    train_sha = split_sha256(open_split(args.data, args.train_split).path)
-    results["device"] = _device(args, body, load_flag(args.checkpoint), full, train_sha, log)
+    main = select_frames(full, args.max_frames, args.window, args.seed).indices
+    train_sha = split_sha256(args.data / f"{args.train_split}.npz")
+    results["device"] = _device(args, body, load_flag(args.checkpoint), full, main, train_sha, log)
     results.setdefault("timing_s", {})["device"] = round(time.perf_counter() - t0, 2)
     images = plots.plot_paths(args.img_dir)
     sweep = (results["device"] or {}).get("sweep")
