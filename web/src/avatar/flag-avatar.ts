@@ -197,6 +197,9 @@ interface SolveJob {
 export class FlagAvatar {
   private readonly queue: LatestWinsQueue<SolveJob, SolveBatch>;
   private disposed = false;
+  // flow_normalize.onnx: fetched on the first logLikelihood(), sent with requests until one is answered.
+  private normalizeFetch: Promise<Uint8Array> | null = null;
+  private normalizeGiven = false;
   /**
    * A temporal model's window (`manifest.temporal`): it reads the last `window` frames at `rate` Hz of
    * the solve() stream, kept per avatar. null for a per-frame model, which reads the current frame only.
@@ -439,8 +442,6 @@ export class FlagAvatar {
     return ll[0];
   }
 
-  private normalizeGiven = false;
-  private normalizeFetch: Promise<Uint8Array> | null = null;
 
   /** flow_normalize.onnx, fetched and checked once (a failed fetch is tried again on the next call). */
   private normalizeBytes(): Promise<Uint8Array> {
