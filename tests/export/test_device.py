@@ -18,6 +18,7 @@ from flag_avatar.device.calibration import (
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.generator import CONTROLLERS, HAND_TRACKING, IDEAL, device_split
 from flag_avatar.device.xr import (
+    STANDING_EYE_RISE,
     VIEWER_REFERENCE_HEIGHT,
     VIEWER_TO_HEAD,
     WEBXR_ROTATIONS,
@@ -106,9 +107,26 @@ def test_height_calibration_finds_the_height_whose_eyes_are_at_the_viewer(body):
         betas = torch.as_tensor(betas_for_height(body, h), dtype=torch.float32)[None]
         assert abs(h0 + float(coef @ betas[0].double().numpy()) - h) < 1e-6
         eyes = float(body.rest_joints(betas)[0, HEAD, 1]) - viewer_to_head(h)[1]
-        assert abs(height_for_viewer(body, eyes) - h) < 1e-4
+        assert abs(height_for_viewer(body, eyes, rise=0.0) - h) < 1e-4
+        # Standing straight, the eyes are STANDING_EYE_RISE (scaled with the height) above the rest pose's.
+        assert abs(height_for_viewer(body, eyes + STANDING_EYE_RISE * h / VIEWER_REFERENCE_HEIGHT) - h) < 1e-4
+        assert height_for_viewer(body, eyes) < h - 0.02
     lo = height_for_viewer(body, 0.5)
     assert abs(lo - (h0 - 3 * abs(coef[0]))) < 1e-9  # clamped to the range the betas reach
+
+
+def test_the_standing_eye_rise_is_what_the_standing_frames_read(body, split):
+    from flag_avatar.device.generator import standing_eye_rise
+
+    out = standing_eye_rise(split, body)
+    assert out["clips"] == len(np.unique(split.clip_id)) and set(out["by_source"]) == {
+        split.source_name(int(s)) for s in np.unique(split.source)}
+    # Bodies that stand 4 cm taller over the same floor read 4 cm more (at the reference height).
+    up = torch.tensor([0.0, 0.04, 0.0])
+    obs = split.obs.clone()
+    obs[..., 6:9] += up
+    taller = standing_eye_rise(replace(split, joints=split.joints + up, obs=obs), body)
+    assert taller["median"] - out["median"] == pytest.approx(0.04 * VIEWER_REFERENCE_HEIGHT / 1.7, abs=0.006)
 
 
 def test_calibrated_bodies_come_from_the_viewer_height(body, split):
@@ -187,3 +205,27 @@ def test_the_calibration_reads_the_standing_frames_not_a_crouch_or_a_jump():
     assert standing_viewer_heights(y, clip, frame, down, 10.0)[0] == pytest.approx(1.6, abs=0.005)
     # Without contacts (or too few standing frames): the 90th percentile of the first seconds.
     assert standing_viewer_heights(y, clip, frame, None, 10.0)[0] == pytest.approx(np.percentile(y, 90))
+
+
+def test_select_scores_the_temporal_candidates_on_device_scenarios(body, split, tmp_path, capsys):
+    from flag_avatar.evaluate import select
+
+    # The fixture's frames, in the canonical frame they were put in.
+    arrays = make_split(body, 4, 90, seed=3)
+    arrays.update({k: getattr(split, k).numpy() for k in ("pose", "trans", "obs", "joints", "yaw", "origin")})
+    np.savez(tmp_path / "val.npz", **arrays)
+    weights = ROOT / "export" / "weights"
+    common = ["--data", str(tmp_path), "--body", str(BODY), "--max-frames", "120", "--window", "30"]
+    rc = select.main(["--flag", str(weights / "flag-temporal.pt"), "--temporal-regressor",
+                      str(weights / "temporal-regressor.pt"), "--device", "ideal", "controllers", *common])
+    assert rc == 0
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("| ") and "---" not in ln][1:]
+    rows = {ln.split(" | ")[1]: [float(v) for v in ln.strip(" |").split(" | ")[2:7]] for ln in lines}
+    assert list(rows) == ["temporal regressor", "z = mu_H", "z = 0", "temporal regressor, ideal",
+                          "z = mu_H, ideal", "temporal regressor, controllers", "z = mu_H, controllers"]
+    # The ideal scenario is the split itself; the controllers are not.
+    for name in ("temporal regressor", "z = mu_H"):
+        assert rows[f"{name}, ideal"] == pytest.approx(rows[name], abs=2e-3)
+        assert rows[f"{name}, controllers"][0] != pytest.approx(rows[name][0], abs=1e-2)
+    with pytest.raises(SystemExit, match="expected one of ideal, controllers"):
+        select.main(["--flag", str(weights / "flag-temporal.pt"), "--device", "quest", *common])

@@ -177,6 +177,13 @@ def test_error_speed_counts_only_an_error_that_changes() -> None:
     moved = held.clone()
     moved[0, 4] += torch.tensor([0.01, 0.0, 0.0])  # one joint of the first pair's frame t, 1 cm
     assert math.isclose(float(error_speed(moved, true, 30.0)), 0.3 / (2 * 22), rel_tol=2e-3)
+    # Of the feet alone: a knee's error moving is none of theirs, a toe's is (1 of 4 joints).
+    from flag_avatar.data.contacts import FOOT_JOINTS
+
+    assert float(error_speed(moved, true, 30.0, FOOT_JOINTS)) < 1e-5
+    toe = held.clone()
+    toe[0, 10] += torch.tensor([0.0, 0.0, 0.01])
+    assert math.isclose(float(error_speed(toe, true, 30.0, FOOT_JOINTS)), 0.3 / (2 * 4), rel_tol=2e-3)
 
 
 def test_the_error_speed_needs_a_temporal_model(tmp_path: Path) -> None:
@@ -192,3 +199,11 @@ def test_the_error_speed_needs_a_temporal_model(tmp_path: Path) -> None:
               if r["metric"] in ("mode_speed", "lra_speed")}
     assert {("flow", "mode_speed"), ("lra", "lra_speed")} <= set(speeds)
     assert all(math.isfinite(v) and v > 0 for v in speeds.values())
+    with pytest.raises(ValueError, match=r"train.w_foot_speed: .*train.w_speed > 0"):
+        get_config("tiny-temporal", ["train.w_foot_speed=1.0"])
+    # The feet's term trains from the same pairs, logged beside the whole body's.
+    out = tmp_path / "feet"
+    assert train.main(["--config", "tiny-temporal", "--set", "train.w_speed=1.0", "train.w_foot_speed=2.0",
+                       "--data", str(data), "--out", str(out), "--fk", "simple", "--quiet", "--threads", "1"]) == 0
+    metrics = {(r["stage"], r["metric"]) for r in train.read_log(out / "log.csv")}
+    assert {("flow", "mode_foot_speed"), ("lra", "lra_foot_speed")} <= metrics

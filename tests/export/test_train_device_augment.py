@@ -60,6 +60,6 @@ def test_the_hold_and_height_parts_scale_on_their_own(body, batch):
     out = aug(batch, torch.Generator().manual_seed(0), torch.arange(32))
     move = (out["obs"][..., 6:9] - batch["obs"][..., 6:9]).norm(dim=-1)
     assert float(move[:, 1:].mean()) < 0.005  # tracking noise only: no hold error
-    h0, coef = height_mapping(body)
+    _h0, coef = height_mapping(body)
     err = (out["cond_betas"].double().numpy() - batch["betas"].double().numpy()) @ coef
     assert 0.03 < float(np.abs(err).mean()) < 0.08  # about 6 cm of calibration error (mean |N(0, 6)| = 4.8)

@@ -12,6 +12,7 @@ import {
   HeightCalibration,
   heightForHead,
   heightForViewer,
+  STANDING_EYE_RISE,
   heightRange,
   quaternionToMatrix,
   VIEWER_REFERENCE_HEIGHT,
@@ -23,6 +24,7 @@ const root = resolve(import.meta.dirname, '../..');
 interface Fixture {
   viewer_to_head: number[];
   reference_height: number;
+  standing_eye_rise: number;
   bodies: { betas: number[]; height: number; viewer_to_head: number[] }[];
   grips: Record<string, Record<'left' | 'right', { rotation: number[]; position: number[] }>>;
   calibration: { viewer_y: number; shape: number[] | null; height: number; betas: number[] }[];
@@ -34,6 +36,7 @@ describe('device conventions (golden vectors)', () => {
   it('has the default viewer offset of the Python generator', () => {
     expect([...VIEWER_TO_HEAD]).toEqual(fixture.viewer_to_head);
     expect(VIEWER_REFERENCE_HEIGHT).toBe(fixture.reference_height);
+    expect(STANDING_EYE_RISE).toBe(fixture.standing_eye_rise);
   });
 
   it('puts the head joint within 5 mm of where the generator eyes put it, scaled with the height', () => {

@@ -1,6 +1,6 @@
-"""Height calibration, mirrored from the library (web/src/body/height.ts): the standing height whose rest
-eyes sit at the viewer's standing height, and the betas of that height (betas[0] from the body's linear
-height mapping, the others as given)."""
+"""Height calibration, mirrored from the library (web/src/devices/height-calibration.ts): the standing
+height whose eyes, standing straight, sit at the viewer's standing height, and the betas of that height
+(betas[0] from the body's linear height mapping, the others as given)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import torch
 
 from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import HEAD, NUM_BETAS
-from flag_avatar.device.xr import viewer_to_head
+from flag_avatar.device.xr import STANDING_EYE_RISE, VIEWER_REFERENCE_HEIGHT, viewer_to_head
 
 MAX_HEIGHT_BETA = 3.0  # the solver flags |beta| > 3 as out of distribution
 
@@ -40,12 +40,20 @@ def height_range(body: BodyModel) -> tuple[float, float]:
     return h0 - MAX_HEIGHT_BETA * abs(coef[0]), h0 + MAX_HEIGHT_BETA * abs(coef[0])
 
 
-def height_for_viewer(body: BodyModel, viewer_y: float, shape: np.ndarray | None = None) -> float:
-    """The standing height whose rest eye point (the head joint plus the default viewer offset) is at
-    `viewer_y` above the floor, within the range the betas reach; bisection (rest joints are linear)."""
+def rest_eyes(body: BodyModel, betas: np.ndarray, height: float) -> float:
+    """Height above the floor of the rest pose's eye point (the head joint plus the default viewer offset
+    for `height`) of a body of (10,) betas."""
+    b = torch.as_tensor(np.asarray(betas), dtype=torch.float32)[None]
+    return float(body.rest_joints(b)[0, HEAD, 1]) - float(viewer_to_head(height)[1])
+
+
+def height_for_viewer(body: BodyModel, viewer_y: float, shape: np.ndarray | None = None,
+                      rise: float = STANDING_EYE_RISE) -> float:
+    """The standing height whose eyes (the rest eye point raised by `rise` scaled with the height: where a
+    person standing straight holds them) are at `viewer_y` above the floor, within the range the betas
+    reach; bisection (rest joints are linear)."""
     def eyes(h: float) -> float:
-        b = torch.as_tensor(betas_for_height(body, h, shape), dtype=torch.float32)[None]
-        return float(body.rest_joints(b)[0, HEAD, 1]) - float(viewer_to_head(h)[1])
+        return rest_eyes(body, betas_for_height(body, h, shape), h) + rise * h / VIEWER_REFERENCE_HEIGHT
 
     lo, hi = height_range(body)
     if viewer_y <= eyes(lo):

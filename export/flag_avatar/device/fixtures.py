@@ -14,6 +14,7 @@ from flag_avatar.device.calibration import betas_for_height, height_for_viewer, 
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
+    STANDING_EYE_RISE,
     VIEWER_REFERENCE_HEIGHT,
     VIEWER_TO_HEAD,
     WEBXR_ROTATIONS,
@@ -45,6 +46,7 @@ def device_vectors(body: BodyModel) -> dict:
                             "betas": betas_for_height(body, h, given).tolist()})
     return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",
             "viewer_to_head": VIEWER_TO_HEAD.tolist(), "reference_height": VIEWER_REFERENCE_HEIGHT,
+            "standing_eye_rise": STANDING_EYE_RISE,
             "bodies": bodies, "grips": grips, "calibration": calibration}
 
 

@@ -33,9 +33,15 @@ from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.motion import head_yaw, slerp, yaw_rotation
 from flag_avatar.data.split import Split
-from flag_avatar.device.calibration import betas_for_height, height_for_viewer
+from flag_avatar.device.calibration import betas_for_height, height_for_viewer, height_mapping, rest_eyes
 from flag_avatar.device.eyes import eye_offsets
-from flag_avatar.device.xr import GRIP_GEOMETRY, WEBXR_ROTATIONS, grip_offset, viewer_to_head
+from flag_avatar.device.xr import (
+    GRIP_GEOMETRY,
+    VIEWER_REFERENCE_HEIGHT,
+    WEBXR_ROTATIONS,
+    grip_offset,
+    viewer_to_head,
+)
 
 FPS = 30.0
 HANDS = ("left", "right")
@@ -74,13 +80,15 @@ SCENARIOS = {s.name: s for s in (IDEAL, CONTROLLERS, HAND_TRACKING)}
 class DeviceSplit:
     """A split as the library would see it under a scenario: `split` with the observation, betas and
     canonical frame replaced (ground truth re-expressed in that frame), which hands are tracked
-    (N,2), the true wrists (N,2,3) in the new frame, and each frame's calibrated height (nan if none)."""
+    (N,2), the true wrists (N,2,3) in the new frame, and each frame's calibrated height and the standing
+    viewer height it came from (m; nan if none)."""
 
     split: Split
     visible: torch.Tensor
     true_wrists: torch.Tensor
     height: np.ndarray
     scenario: Scenario
+    viewer_height: np.ndarray
 
 
 def _rot_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -119,6 +127,25 @@ def _sample_back(pos: np.ndarray, rot: np.ndarray, clip: np.ndarray, frame: np.n
     q1 = R.matrix_to_quaternion(torch.from_numpy(rot)).numpy()
     q = slerp(q0, q1, np.broadcast_to(alpha[:, None], q0.shape[:-1]))
     return p, R.quaternion_to_matrix(torch.from_numpy(q)).numpy()
+
+
+def standing_eye_rise(split: Split, body: BodyModel, seed: int = 0) -> dict:
+    """What HeightCalibration's STANDING_EYE_RISE is fitted to: per clip of `split`, the standing viewer
+    height the controllers scenario's calibration reads less the rest eyes of the clip's true body, scaled
+    to VIEWER_REFERENCE_HEIGHT; the median over clips, overall and per source (m)."""
+    dev = device_split(split, body, CONTROLLERS, seed)
+    _, first = np.unique(np.asarray(split.clip_id), return_index=True)
+    h0, coef = height_mapping(body)
+    betas = split.betas.double().numpy()[first]
+    rise = []
+    for b, viewer in zip(betas, dev.viewer_height[first], strict=True):
+        h = h0 + float(coef @ b)
+        rise.append((viewer - rest_eyes(body, b, h)) * VIEWER_REFERENCE_HEIGHT / h)
+    r, source = np.array(rise), np.asarray(split.source)[first]
+    return {"clips": len(r), "median": float(np.median(r)),
+            "by_source": {split.source_name(int(s)): {"clips": int((source == s).sum()),
+                                                      "median": float(np.median(r[source == s]))}
+                          for s in np.unique(source)}}
 
 
 def standing_viewer_heights(viewer_y: np.ndarray, clip: np.ndarray, frame: np.ndarray,
@@ -191,6 +218,7 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
 
     # What the library makes of them: the calibrated body, the head joint, the wrists.
     heights = np.full(len(ids), np.nan)  # per clip
+    standing = np.full(len(ids), np.nan)
     if sc.body == "calibrated":
         standing = standing_viewer_heights(devices_p[:, 0, 1] - floor_world, clip, frame, split.contacts,
                                            sc.calibration_s)
@@ -242,4 +270,4 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
                   pose=pose.float(), trans=trans.float(), yaw=torch.from_numpy(yaw).float(),
                   origin=torch.from_numpy(origin).float())
     return DeviceSplit(out, torch.from_numpy(visible).float(), joints[:, [LEFT_WRIST, RIGHT_WRIST]].float(),
-                       heights[inv], sc)
+                       heights[inv], sc, standing[inv])

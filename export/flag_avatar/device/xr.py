@@ -54,6 +54,13 @@ VIEWER_TO_HEAD = np.array([0.0, -0.0411, 0.0812])
 VIEWER_REFERENCE_HEIGHT = 1.6972
 
 
+# A person standing straight holds their eyes higher than the shipped body's rest pose has them (its head
+# hangs a little forward): the median over the train split's clips of the standing viewer height less the
+# rest eyes of the true body, m at VIEWER_REFERENCE_HEIGHT, scaled with the height like VIEWER_TO_HEAD
+# (`python -m flag_avatar.device standing-rise`). devices/height-calibration.ts's STANDING_EYE_RISE.
+STANDING_EYE_RISE = 0.0313
+
+
 def viewer_to_head(height: float | None = None) -> np.ndarray:
     """The library's default viewer-to-head-joint offset (3,) for a standing height (m; None: the body's)."""
     return VIEWER_TO_HEAD * (1.0 if height is None else height / VIEWER_REFERENCE_HEIGHT)

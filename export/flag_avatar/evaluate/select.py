@@ -10,6 +10,9 @@ LatentFitConfig fields, streamed over each window's frames in order as the evalu
 `--pose-fit N` adds, for each per-frame FLAG, the pose-space fit of the paper's Eq. 9 (the evaluation's
 `optimise.fit` with FitConfig defaults, from the decoded mu_H) on N of the frames: its full-body MPJPE
 at the start, at its lowest iterate and at the end.
+`--device SCENARIO ...` adds, for each temporal FLAG and temporal regressor, rows on the evaluation's
+device-realistic input (flag_avatar.evaluate.device's scenarios by name, drawn with the seeds the
+evaluation draws them with): what augmentation recipes for real headsets are chosen by.
 
 The last column is each row's full-body MPJPE minus the first row's on the same frames, with a 95 %
 clip-bootstrap interval (flag_avatar.evaluate.paired): an interval that spans zero is a gap these clips
@@ -30,9 +33,12 @@ import torch
 
 from flag_avatar.baselines import temporal as temporal_store
 from flag_avatar.baselines import train as baseline_store
+from flag_avatar.baselines.temporal import TemporalRegressor
 from flag_avatar.body.load import load_body
-from flag_avatar.data.split import open_split
-from flag_avatar.evaluate import hands, methods, paired, temporal
+from flag_avatar.body.model import BodyModel
+from flag_avatar.data.split import Split, open_split
+from flag_avatar.device.generator import device_split
+from flag_avatar.evaluate import device, hands, methods, paired, temporal
 from flag_avatar.evaluate.data import select_frames
 from flag_avatar.evaluate.metrics import jitter
 from flag_avatar.evaluate.optimise import FitConfig
@@ -58,6 +64,9 @@ def parser() -> argparse.ArgumentParser:
                    help="latent fit settings to try ('default': LatentFitConfig as shipped)")
     p.add_argument("--pose-fit", type=int, default=0, metavar="FRAMES",
                    help="also run the pose-space fit (Eq. 9) on this many of the frames (0: off)")
+    p.add_argument("--device", nargs="*", default=[], metavar="SCENARIO",
+                   help="also score the temporal candidates on these device scenarios "
+                        f"({', '.join(s.name for s in device.SCENARIOS)})")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="val")
     p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
@@ -96,15 +105,28 @@ def mode_steepness(model: FlagModel, obs: torch.Tensor, betas: torch.Tensor) -> 
     return float(logdet_gradient(model.flow, mode, ctx.detach()).norm(dim=-1).mean())
 
 
+def scenarios(names: list[str]) -> list[tuple[int, device.Scenario]]:
+    """The named device scenarios with their place in device.SCENARIOS (the evaluation's seed offset)."""
+    known = {s.name: (k, s) for k, s in enumerate(device.SCENARIOS)}
+    for name in names:
+        if name not in known:
+            raise SystemExit(f"error: --device {name!r}: expected one of {', '.join(known)}")
+    return [known[name] for name in names]
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     fits = [(spec, fit_config(spec)) for spec in args.fit]
+    devices = scenarios(args.device)
     if args.threads > 0:
         torch.set_num_threads(args.threads)
     full = open_split(args.data, args.split)
     selection = select_frames(full, args.max_frames, args.window, args.seed)
     split = full.take(selection.indices)
     body = load_body(args.body)
+    if devices and not isinstance(body, BodyModel):
+        raise SystemExit(f"error: --device needs a body with a mesh (the viewer sits at its eyes); "
+                         f"{display(args.body)} has none")
     gt_jitter = jitter(split.to_world(split.joints), split.clip_id, split.frame)
     print(f"{args.split}: {len(split)} frames ({selection.note}); "
           f"ground-truth jitter {gt_jitter:.3f} m/s^2\n")
@@ -113,9 +135,10 @@ def main(argv: list[str] | None = None) -> int:
     print("| --- | --- |" + " ---: |" * (len(COLUMNS) + 1))
     first: list[np.ndarray] = []
 
-    def row(name: str, how: str, pred: methods.Prediction) -> None:
+    def row(name: str, how: str, pred: methods.Prediction, on: Split | None = None,
+            vis: torch.Tensor | None = None) -> None:
         assert pred.pose is not None
-        scores, frames = methods.score_with_frames(body, split, pred.pose)
+        scores, frames = methods.score_with_frames(body, split if on is None else on, pred.pose, vis)
         # Gaps between candidates are often smaller than the spread over clips: say which are.
         full = frames["mpjpe_full_cm"]
         if first:
@@ -132,17 +155,21 @@ def main(argv: list[str] | None = None) -> int:
         if b.regressor is None:
             raise SystemExit(f"error: {display(path)} holds no regressor")
         row(display(path), "regressor", methods.predict_regressor(b.regressor, split))
+    regressors: list[tuple[Path, TemporalRegressor]] = []
     for path in args.temporal_regressor:
         reg, _ = temporal_store.load(path)
+        regressors.append((path, reg))
         row(display(path), "temporal regressor", temporal.predict_temporal_regressor(reg, full, split,
                                                                                       selection.indices))
     fit_frames = split.take(torch.randperm(len(split), generator=torch.Generator().manual_seed(args.seed))
                             [: args.pose_fit].sort().values.numpy()) if args.pose_fit > 0 else None
     curves: list[str] = []
+    temporal_flags: list[tuple[Path, FlagModel]] = []
     for path in args.flag:
         model = load_flag(path)
         inner = getattr(model, "model", None)
         if isinstance(inner, FlagModel) and inner.temporal is not None:
+            temporal_flags.append((path, inner))
             for mode, how in (("mu", "z = mu_H"), ("zero", "z = 0")):
                 row(display(path), how, temporal.predict_flag_temporal(inner, full, split,
                                                                        selection.indices, mode))
@@ -163,6 +190,15 @@ def main(argv: list[str] | None = None) -> int:
                 steep = f", |grad log|det J|| at z = 0 {grad:.2f}"
             curves.append(f"{display(path)}: start {curve[0]:.3f}, lowest {curve[low]:.3f} at iteration "
                           f"{low}, end {curve[-1]:.3f} after {len(curve) - 1}{steep}")
+    for k, sc in devices:
+        dev = device_split(full, body, sc, args.seed + k)
+        on, vis = dev.split.take(selection.indices), dev.visible[torch.as_tensor(selection.indices)]
+        for path, reg in regressors:
+            row(display(path), f"temporal regressor, {sc.name}", temporal.predict_temporal_regressor(
+                reg, dev.split, on, selection.indices, visible=dev.visible), on, vis)
+        for path, inner in temporal_flags:
+            row(display(path), f"z = mu_H, {sc.name}", temporal.predict_flag_temporal(
+                inner, dev.split, on, selection.indices, visible=dev.visible), on, vis)
     if curves:
         print(f"\npose-space fit (Eq. 9) from z = mu_H, {len(fit_frames)} frames, full-body MPJPE cm:")
         print("\n".join(curves))

@@ -126,6 +126,9 @@ class TrainConfig:
     # batch is half frames t, half their frames t - 1, each pair augmented alike. 2 in the shipped
     # temporal set: it cut validation jitter from 4.3-4.4 to 3.3 m/s^2 (ground truth 3.0).
     w_speed: float = 0.0
+    # ... and of the same speed of the feet alone (ankles and toes): with the head where it is tracked, how
+    # fast a foot slides while the true one is planted. Needs the pairs of w_speed > 0.
+    w_foot_speed: float = 0.0
     w_mjp: float = 1.0
     w_rec: float = 1.0
     w_lra_nll: float = 1.0  # lra_nll is already per dimension
@@ -146,6 +149,9 @@ class Config:
     temporal: TemporalConfig = field(default_factory=TemporalConfig)
 
     def __post_init__(self) -> None:
+        if self.train.w_foot_speed > 0 and not self.train.w_speed > 0:
+            raise ValueError("train.w_foot_speed: the feet's error speed is taken on the pairs of "
+                             "consecutive frames that train.w_speed > 0 draws")
         if self.train.w_speed > 0 and self.temporal.window <= 1:
             raise ValueError("train.w_speed: the error speed needs consecutive frames, a temporal model "
                              "(temporal.window > 1); a per-frame model takes train.w_speed=0")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import torch
 from torch import Tensor
@@ -10,6 +11,7 @@ from torch import Tensor
 from flag_avatar import rotations as R
 from flag_avatar.body.kinematics import FK
 from flag_avatar.body.skeleton import NUM_JOINTS, OBSERVED_JOINTS, POSE_DIM
+from flag_avatar.data.contacts import FOOT_JOINTS
 
 from .flow import ConditionalRealNVP, standard_normal_logprob
 
@@ -90,22 +92,32 @@ def pose_terms(pred_rot: Tensor, pred_joints: Tensor, true_rot: Tensor, true_joi
     }
     if pair_rate is not None:
         terms["speed"] = error_speed(pred_joints, true_joints, pair_rate)
+        terms["foot_speed"] = error_speed(pred_joints, true_joints, pair_rate, FOOT_JOINTS)
     return terms
 
 
-def error_speed(pred_joints: Tensor, true_joints: Tensor, rate: float) -> Tensor:
+def error_speed(pred_joints: Tensor, true_joints: Tensor, rate: float,
+                joints: Sequence[int] | None = None) -> Tensor:
     """For a batch of pairs (first half frames t, second half the frames t - 1 of the same clips): the
     mean speed (m/s) at which the head-relative joint error changes from one frame to the next. Jitter
-    is measured on head-aligned joints, so an error that holds still adds none."""
+    is measured on head-aligned joints, so an error that holds still adds none. `joints`: of these only.
+    With the head where it is tracked, a foot's error speed is how fast it slides while the true foot is
+    planted."""
     e = (pred_joints - pred_joints[:, HEAD : HEAD + 1]) - (true_joints - true_joints[:, HEAD : HEAD + 1])
+    if joints is not None:
+        e = e[:, list(joints)]
     h = e.shape[0] // 2
     return ((e[:h] - e[h : 2 * h]).norm(dim=-1) * rate).mean()
 
 
 def pose_loss(terms: dict[str, Tensor], w_wrist: float, w_joints: float = 1.0,
-              w_speed: float = 0.0) -> Tensor:
+              w_speed: float = 0.0, w_foot_speed: float = 0.0) -> Tensor:
     loss = terms["rot"] + w_joints * terms["joints"] + w_wrist * terms["wrist"]
-    return loss + w_speed * terms["speed"] if "speed" in terms else loss
+    if "speed" in terms:
+        loss = loss + w_speed * terms["speed"]
+    if "foot_speed" in terms and w_foot_speed:
+        loss = loss + w_foot_speed * terms["foot_speed"]
+    return loss
 
 
 def decoded_pose_terms(fk: FK, betas: Tensor, aa_pred: Tensor, aa_true: Tensor,
@@ -149,5 +161,5 @@ def lra_losses(flow: ConditionalRealNVP, context: Tensor, mu: Tensor, log_sigma:
     terms = decoded_pose_terms(fk, betas, decoded, pose, target_joints, pair_rate)
     out.update({"lra_pose": terms["rot"], "lra_joints": terms["joints"], "lra_wrist": terms["wrist"]})
     if "speed" in terms:
-        out["lra_speed"] = terms["speed"]
+        out["lra_speed"], out["lra_foot_speed"] = terms["speed"], terms["foot_speed"]
     return out

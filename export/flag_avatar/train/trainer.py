@@ -424,7 +424,7 @@ class Trainer:
             terms = decoded_pose_terms(self.fk, self._fk_betas(batch), mode, pose, batch["joints"],
                                        self.pair_rate)
             parts.update({f"mode_{k}": v for k, v in terms.items()})
-            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints, tc.w_speed)
+            loss = loss + tc.w_mode * pose_loss(terms, tc.w_wrist, tc.w_joints, tc.w_speed, tc.w_foot_speed)
             if tc.w_stationary > 0:
                 parts["stationary"] = stationary_penalty(self.model.flow, mode.detach(), ctx,
                                                          tc.stationary_batch)
@@ -459,8 +459,9 @@ class Trainer:
         if "lra_joints" in parts:
             decoded = {"rot": parts["lra_pose"], "joints": parts["lra_joints"], "wrist": parts["lra_wrist"]}
             if "lra_speed" in parts:
-                decoded["speed"] = parts["lra_speed"]
-            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist, tc.w_joints, tc.w_speed)
+                decoded["speed"], decoded["foot_speed"] = parts["lra_speed"], parts["lra_foot_speed"]
+            loss = loss + tc.w_lra_pose * pose_loss(decoded, tc.w_wrist, tc.w_joints, tc.w_speed,
+                                                    tc.w_foot_speed)
         else:
             loss = loss + tc.w_lra_pose * parts["lra_pose"]
         return parts, loss

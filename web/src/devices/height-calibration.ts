@@ -8,6 +8,14 @@ import { HEAD_JOINT as HEAD, NUM_BETAS } from '../body/skeleton.js';
 import { describe, FlagInputError } from '../errors/index.js';
 import { VIEWER_REFERENCE_HEIGHT, VIEWER_TO_HEAD } from './viewer-offset.js';
 
+/**
+ * How much higher a person standing straight holds their eyes than the shipped body's rest pose has them
+ * (its head hangs a little forward), m at VIEWER_REFERENCE_HEIGHT and scaled with the height: the median
+ * over the training clips of the standing viewer height less the rest eyes of the true body
+ * (`python -m flag_avatar.device standing-rise`).
+ */
+export const STANDING_EYE_RISE = 0.0313;
+
 /** |betas| the calibration may use; the solver flags |beta| > 3 as out of distribution. */
 export const MAX_HEIGHT_BETA = 3;
 
@@ -72,13 +80,13 @@ export function heightForHead(body: BodyModel, headY: number, shape?: ArrayLike<
 }
 
 /**
- * The standing height (m) whose rest eyes (the head joint plus the default viewer offset, scaled with the
- * height) are `viewerY` above the floor: what a headset's viewer height says while its wearer stands
- * straight. Clamped to heightRange.
+ * The standing height (m) whose eyes standing straight (the rest head joint plus the default viewer
+ * offset, raised by STANDING_EYE_RISE, both scaled with the height) are `viewerY` above the floor: what a
+ * headset's viewer height says while its wearer stands straight. Clamped to heightRange.
  */
 export function heightForViewer(body: BodyModel, viewerY: number, shape?: ArrayLike<number>): number {
   if (typeof viewerY !== 'number' || !Number.isFinite(viewerY)) throw new FlagInputError('viewerY', `expected a finite number of metres, got ${describe(viewerY)}`);
-  return solveHeight(body, viewerY, shape, (h) => (-VIEWER_TO_HEAD[1] * h) / VIEWER_REFERENCE_HEIGHT);
+  return solveHeight(body, viewerY, shape, (h) => ((STANDING_EYE_RISE - VIEWER_TO_HEAD[1]) * h) / VIEWER_REFERENCE_HEIGHT);
 }
 
 export interface HeightCalibrationOptions {
