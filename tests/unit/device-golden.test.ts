@@ -13,6 +13,7 @@ import {
   heightForHead,
   heightForViewer,
   STANDING_EYE_RISE,
+  STANDING_EYE_RISES,
   heightRange,
   quaternionToMatrix,
   VIEWER_REFERENCE_HEIGHT,
@@ -24,10 +25,10 @@ const root = resolve(import.meta.dirname, '../..');
 interface Fixture {
   viewer_to_head: number[];
   reference_height: number;
-  standing_eye_rise: number;
+  standing_eye_rises: { default: number; commercial: number };
   bodies: { betas: number[]; height: number; viewer_to_head: number[] }[];
   grips: Record<string, Record<'left' | 'right', { rotation: number[]; position: number[] }>>;
-  calibration: { viewer_y: number; shape: number[] | null; height: number; betas: number[] }[];
+  calibration: { viewer_y: number; shape: number[] | null; standing_eye_rise: number | null; height: number; betas: number[] }[];
 }
 const fixture = JSON.parse(readFileSync(resolve(root, 'tests/fixtures/device.json'), 'utf8')) as Fixture;
 const body = BodyModel.fromArrayBuffer(readFileSync(resolve(root, 'public/models/body.bin')), 'body.bin');
@@ -36,7 +37,8 @@ describe('device conventions (golden vectors)', () => {
   it('has the default viewer offset of the Python generator', () => {
     expect([...VIEWER_TO_HEAD]).toEqual(fixture.viewer_to_head);
     expect(VIEWER_REFERENCE_HEIGHT).toBe(fixture.reference_height);
-    expect(STANDING_EYE_RISE).toBe(fixture.standing_eye_rise);
+    expect(STANDING_EYE_RISES).toEqual(fixture.standing_eye_rises);
+    expect(STANDING_EYE_RISE).toBe(STANDING_EYE_RISES.default);
   });
 
   it('puts the head joint within 5 mm of where the generator eyes put it, scaled with the height', () => {
@@ -63,7 +65,7 @@ describe('device conventions (golden vectors)', () => {
 
   it('calibrates heights and betas as the Python reference does', () => {
     for (const c of fixture.calibration) {
-      const h = heightForViewer(body, c.viewer_y, c.shape ?? undefined);
+      const h = heightForViewer(body, c.viewer_y, c.shape ?? undefined, c.standing_eye_rise ?? undefined);
       expect(h).toBeCloseTo(c.height, 6);
       const betas = betasForHeight(body, h, c.shape ?? undefined);
       for (let i = 0; i < 10; i++) expect(betas[i]).toBeCloseTo(c.betas[i], 5);
@@ -105,5 +107,14 @@ describe('HeightCalibration', () => {
     expect(() => new HeightCalibration(body).add(Number.NaN, 0)).toThrow(/viewerY/);
     expect(() => betasForHeight(body, 1.7, [1, 2, 3, 4, 5, 6, 7, 8, 9, 10])).toThrow(/shape/);
     expect(() => heightForViewer(body, Number.POSITIVE_INFINITY)).toThrow(/viewerY/);
+    expect(() => heightForViewer(body, 1.6, undefined, 0.5)).toThrow(/standingEyeRise/);
+    expect(() => new HeightCalibration(body, { standingEyeRise: Number.NaN })).toThrow(/options.standingEyeRise/);
+  });
+
+  it('reads a set trained on lower-standing bodies taller at the same viewer height', () => {
+    const commercial = new HeightCalibration(body, { seconds: 0, standingEyeRise: STANDING_EYE_RISES.commercial });
+    const est = commercial.add(1.62, 0);
+    expect(est?.height).toBeCloseTo(heightForViewer(body, 1.62, undefined, STANDING_EYE_RISES.commercial), 9);
+    expect(est?.height ?? 0).toBeGreaterThan(heightForViewer(body, 1.62) + 0.04);
   });
 });

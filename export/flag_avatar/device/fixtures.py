@@ -14,7 +14,7 @@ from flag_avatar.device.calibration import betas_for_height, height_for_viewer, 
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
-    STANDING_EYE_RISE,
+    STANDING_EYE_RISES,
     VIEWER_REFERENCE_HEIGHT,
     VIEWER_TO_HEAD,
     WEBXR_ROTATIONS,
@@ -39,14 +39,17 @@ def device_vectors(body: BodyModel) -> dict:
                            "position": grip_offset(g, hand)[1].tolist()} for hand in ("left", "right")}
              for name, g in GRIP_GEOMETRY.items()}
     calibration = []
-    for viewer_y, shape in ((1.45, None), (1.62, None), (1.78, [0.5, -0.3]), (0.8, None), (2.6, None)):
+    for viewer_y, shape, rise in ((1.45, None, None), (1.62, None, None), (1.78, [0.5, -0.3], None),
+                                  (0.8, None, None), (2.6, None, None),
+                                  (1.62, None, STANDING_EYE_RISES["commercial"])):
         given = None if shape is None else np.array(shape)
-        h = height_for_viewer(body, viewer_y, given)
-        calibration.append({"viewer_y": viewer_y, "shape": shape, "height": h,
+        h = height_for_viewer(body, viewer_y, given) if rise is None else height_for_viewer(
+            body, viewer_y, given, rise=rise)
+        calibration.append({"viewer_y": viewer_y, "shape": shape, "standing_eye_rise": rise, "height": h,
                             "betas": betas_for_height(body, h, given).tolist()})
     return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",
             "viewer_to_head": VIEWER_TO_HEAD.tolist(), "reference_height": VIEWER_REFERENCE_HEIGHT,
-            "standing_eye_rise": STANDING_EYE_RISE,
+            "standing_eye_rises": STANDING_EYE_RISES,
             "bodies": bodies, "grips": grips, "calibration": calibration}
 
 

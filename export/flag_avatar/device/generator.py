@@ -37,6 +37,7 @@ from flag_avatar.device.calibration import betas_for_height, height_for_viewer, 
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
+    STANDING_EYE_RISE,
     VIEWER_REFERENCE_HEIGHT,
     WEBXR_ROTATIONS,
     grip_offset,
@@ -65,6 +66,7 @@ class Scenario:
     fov_deg: tuple[float, float] = (140.0, 120.0)
     fov_tilt_deg: float = 30.0
     calibration_s: float = 10.0
+    standing_eye_rise: float = STANDING_EYE_RISE  # the calibration's, for the model set's training data
 
 
 IDEAL = Scenario("ideal")
@@ -222,7 +224,7 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     if sc.body == "calibrated":
         standing = standing_viewer_heights(devices_p[:, 0, 1] - floor_world, clip, frame, split.contacts,
                                            sc.calibration_s)
-        heights = np.array([height_for_viewer(body, float(y)) for y in standing])
+        heights = np.array([height_for_viewer(body, float(y), rise=sc.standing_eye_rise) for y in standing])
         new_betas = torch.from_numpy(np.stack([betas_for_height(body, h) for h in heights])[inv])
     elif sc.body == "mean":
         new_betas = torch.zeros_like(betas)

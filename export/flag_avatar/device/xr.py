@@ -54,11 +54,14 @@ VIEWER_TO_HEAD = np.array([0.0, -0.0411, 0.0812])
 VIEWER_REFERENCE_HEIGHT = 1.6972
 
 
-# A person standing straight holds their eyes higher than the shipped body's rest pose has them (its head
-# hangs a little forward): the median over the train split's clips of the standing viewer height less the
-# rest eyes of the true body, m at VIEWER_REFERENCE_HEIGHT, scaled with the height like VIEWER_TO_HEAD
-# (`python -m flag_avatar.device standing-rise`). devices/height-calibration.ts's STANDING_EYE_RISE.
-STANDING_EYE_RISE = 0.0313
+# How much higher than the shipped body's rest pose has them the training bodies hold their eyes while they
+# stand straight: the median over a build's train clips of the standing viewer height less the rest eyes of
+# the true body, m at VIEWER_REFERENCE_HEIGHT, scaled with the height like VIEWER_TO_HEAD (`python -m
+# flag_avatar.device standing-rise [--data .cache/dataset-commercial]`). It differs by source (the Bandai
+# bodies +3.3 cm, HDM05 -2.0): the build of all sources, and the commercial-use one without Bandai.
+# devices/height-calibration.ts's STANDING_EYE_RISES.
+STANDING_EYE_RISES = {"default": 0.0313, "commercial": -0.0215}
+STANDING_EYE_RISE = STANDING_EYE_RISES["default"]
 
 
 def viewer_to_head(height: float | None = None) -> np.ndarray:

@@ -33,6 +33,7 @@ from flag_avatar.device.generator import (
     Scenario,
     device_split,
 )
+from flag_avatar.device.xr import STANDING_EYE_RISE
 from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.methods import joints_of
 from flag_avatar.hands.latent_fit import LatentFitConfig
@@ -76,14 +77,16 @@ def _frames(dev: DeviceSplit, idx: np.ndarray) -> tuple[Split, torch.Tensor, tor
 def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFlag | None,
                    regressor: TemporalRegressor | None, full: Split, indices: np.ndarray,
                    stream_indices: np.ndarray, fit: LatentFitConfig, seed: int = 0,
-                   log: Callable[[str], None] = print) -> dict:
+                   log: Callable[[str], None] = print, standing_eye_rise: float = STANDING_EYE_RISE) -> dict:
     """Every scenario's rows: the temporal ones (and the sweep) on the frames `indices` of `full` (the main
     table's, so that `ideal` is its figure), `library_stream` on `stream_indices` (the latent fit is slow:
     a subset in windows); windows and the fit's warm start from the whole split, each scenario's
-    observations drawn with `seed`. Every row says how many frames it is on."""
+    observations drawn with `seed`, the bodies calibrated with `standing_eye_rise` (the model set's). Every
+    row says how many frames it is on."""
     out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
-                 "scenarios": {}}
+                 "standing_eye_rise": standing_eye_rise, "scenarios": {}}
     for k, sc in enumerate(SCENARIOS):
+        sc = replace(sc, standing_eye_rise=standing_eye_rise)
         t0 = time.perf_counter()
         dev = device_split(full, body, sc, seed + k)
         vis_all = dev.visible
@@ -111,16 +114,16 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
         scores = ", ".join(f"{m} {r['mpjpe_full_cm']:.3f}" for m, r in rows.items())
         log(f"device {sc.name}: {scores} ({time.perf_counter() - t0:.0f} s)")
     if temporal_flag is not None:
-        out["sweep"] = robustness_sweep(body, temporal_flag, full, indices, seed)
+        out["sweep"] = robustness_sweep(body, temporal_flag, full, indices, seed, standing_eye_rise)
     return out
 
 
 def robustness_sweep(body: BodyModel, temporal_flag: TemporalFlag, full: Split, indices: np.ndarray,
-                     seed: int) -> dict:
+                     seed: int, standing_eye_rise: float = STANDING_EYE_RISE) -> dict:
     """flag_temporal_mu's full-body MPJPE and true hand error on the controllers scenario as the tracking
     noise (NOISE_MM, head and hands alike) or the hold error (HOLD_CM) grows, the rest as there."""
     def score(sc: Scenario) -> dict:
-        dev = device_split(full, body, sc, seed)
+        dev = device_split(full, body, replace(sc, standing_eye_rise=standing_eye_rise), seed)
         split = dev.split.take(indices)
         p = temporal.predict_flag_temporal(temporal_flag, dev.split, split, indices, visible=dev.visible)
         r = _row(body, split, p.pose, dev.visible[torch.as_tensor(indices)],

@@ -9,12 +9,18 @@ import { describe, FlagInputError } from '../errors/index.js';
 import { VIEWER_REFERENCE_HEIGHT, VIEWER_TO_HEAD } from './viewer-offset.js';
 
 /**
- * How much higher a person standing straight holds their eyes than the shipped body's rest pose has them
- * (its head hangs a little forward), m at VIEWER_REFERENCE_HEIGHT and scaled with the height: the median
- * over the training clips of the standing viewer height less the rest eyes of the true body
- * (`python -m flag_avatar.device standing-rise`).
+ * How much higher than the shipped body's rest pose has them each model set's training bodies hold their
+ * eyes while they stand straight, m at VIEWER_REFERENCE_HEIGHT and scaled with the height: the median over
+ * the set's training clips of the standing viewer height less the rest eyes of the true body (`python -m
+ * flag_avatar.device standing-rise`). It differs by mocap source (the Bandai bodies stand 3.3 cm above
+ * the rest eyes, HDM05's 2 cm below), so the sets trained without the Bandai data have their own. The
+ * calibration that matches a set's training bodies gives it the body it was trained to expect: `default`
+ * for the 'default' and 'temporal' sets, `commercial` for 'commercial' and 'commercial-temporal'.
  */
-export const STANDING_EYE_RISE = 0.0313;
+export const STANDING_EYE_RISES = { default: 0.0313, commercial: -0.0215 } as const;
+
+/** The default set's STANDING_EYE_RISES, the calibration's default. */
+export const STANDING_EYE_RISE = STANDING_EYE_RISES.default;
 
 /** |betas| the calibration may use; the solver flags |beta| > 3 as out of distribution. */
 export const MAX_HEIGHT_BETA = 3;
@@ -79,14 +85,19 @@ export function heightForHead(body: BodyModel, headY: number, shape?: ArrayLike<
   return solveHeight(body, headY, shape, () => 0);
 }
 
+function checkRise(rise: number, field: string): void {
+  if (typeof rise !== 'number' || !(Math.abs(rise) <= 0.2)) throw new FlagInputError(field, `expected metres within +-0.2 (see STANDING_EYE_RISES), got ${describe(rise)}`);
+}
+
 /**
  * The standing height (m) whose eyes standing straight (the rest head joint plus the default viewer
- * offset, raised by STANDING_EYE_RISE, both scaled with the height) are `viewerY` above the floor: what a
+ * offset, raised by `standingEyeRise`, both scaled with the height) are `viewerY` above the floor: what a
  * headset's viewer height says while its wearer stands straight. Clamped to heightRange.
  */
-export function heightForViewer(body: BodyModel, viewerY: number, shape?: ArrayLike<number>): number {
+export function heightForViewer(body: BodyModel, viewerY: number, shape?: ArrayLike<number>, standingEyeRise: number = STANDING_EYE_RISE): number {
   if (typeof viewerY !== 'number' || !Number.isFinite(viewerY)) throw new FlagInputError('viewerY', `expected a finite number of metres, got ${describe(viewerY)}`);
-  return solveHeight(body, viewerY, shape, (h) => ((STANDING_EYE_RISE - VIEWER_TO_HEAD[1]) * h) / VIEWER_REFERENCE_HEIGHT);
+  checkRise(standingEyeRise, 'standingEyeRise');
+  return solveHeight(body, viewerY, shape, (h) => ((standingEyeRise - VIEWER_TO_HEAD[1]) * h) / VIEWER_REFERENCE_HEIGHT);
 }
 
 export interface HeightCalibrationOptions {
@@ -94,6 +105,8 @@ export interface HeightCalibrationOptions {
   readonly seconds?: number;
   /** Betas[1..] kept as given. Default zeros. */
   readonly shape?: ArrayLike<number>;
+  /** How far above the body's rest eyes the model set's training bodies stand: STANDING_EYE_RISES[set]. Default STANDING_EYE_RISE (the default set's). */
+  readonly standingEyeRise?: number;
 }
 
 export interface HeightEstimate {
@@ -115,6 +128,7 @@ export interface HeightEstimate {
 export class HeightCalibration {
   private readonly seconds: number;
   private readonly shape: ArrayLike<number> | undefined;
+  private readonly standingEyeRise: number;
   private readonly heights: number[] = [];
   private start: number | null = null;
   private result: HeightEstimate | null = null;
@@ -127,6 +141,9 @@ export class HeightCalibration {
     const seconds = options.seconds ?? 2;
     if (typeof seconds !== 'number' || !(seconds >= 0) || !Number.isFinite(seconds)) throw new FlagInputError('options.seconds', `expected a number of seconds >= 0, got ${describe(seconds)}`);
     checkShape(options.shape);
+    const rise = options.standingEyeRise ?? STANDING_EYE_RISE;
+    checkRise(rise, 'options.standingEyeRise');
+    this.standingEyeRise = rise;
     this.seconds = seconds;
     this.shape = options.shape === undefined ? undefined : Array.from(options.shape);
   }
@@ -148,7 +165,7 @@ export class HeightCalibration {
     const sorted = [...this.heights].sort((a, b) => a - b);
     const n = sorted.length;
     const viewerHeight = n % 2 ? sorted[(n - 1) / 2] : (sorted[n / 2 - 1] + sorted[n / 2]) / 2;
-    const height = heightForViewer(this.body, viewerHeight, this.shape);
+    const height = heightForViewer(this.body, viewerHeight, this.shape, this.standingEyeRise);
     const [lo, hi] = heightRange(this.body);
     return { height, betas: betasForHeight(this.body, height, this.shape), viewerHeight, clamped: height <= lo || height >= hi };
   }
