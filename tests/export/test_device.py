@@ -177,6 +177,10 @@ def test_the_device_section_scores_the_shipped_sets_on_each_scenario(body, split
     out = device_section(body, model, flag, regressor, split, indices, indices[::2], LatentFitConfig(iterations=2),
                          seed=0, log=lambda _: None)
     assert list(out["scenarios"]) == [s.name for s in SCENARIOS]
+    # What the calibration missed of the true height, where there is one.
+    assert out["scenarios"]["ideal"]["height_error_cm"] is None
+    miss = out["scenarios"]["controllers"]["height_error_cm"]
+    assert abs(miss) <= out["scenarios"]["controllers"]["height_error_abs_cm"] < 30
     for sc in out["scenarios"].values():
         assert set(sc["methods"]) == {"flag_temporal_mu", "library_stream", "temporal_regressor"}
     # The ideal scenario is the evaluation's own protocol: the same figure as scoring the predictions directly.

@@ -25,6 +25,7 @@ from flag_avatar.body.kinematics import head_aligned
 from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.split import Split
+from flag_avatar.device.calibration import height_mapping
 from flag_avatar.device.generator import (
     CONTROLLERS,
     HAND_TRACKING,
@@ -105,10 +106,15 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
         stream = hands.ik_on(body, s_split, fitted, s_vis)
         rows["library_stream"] = _row(body, s_split, stream, s_vis, s_truth, time.perf_counter() - t1)
         h = dev.height[indices]
+        h0, coef = height_mapping(body)
+        miss = h - (h0 + full.betas.double().numpy()[indices] @ coef)  # calibrated less true height
         out["scenarios"][sc.name] = {
             "scenario": {k2: (list(v) if isinstance(v, tuple) else v) for k2, v in asdict(sc).items()},
             "hands_tracked_share": [float(v) for v in vis.mean(0)],
             "calibrated_height_m": None if np.isnan(h).all() else float(np.nanmean(h)),
+            # What the calibration misses of the true height, over the frames: mean and mean absolute, cm.
+            "height_error_cm": None if np.isnan(h).all() else float(100 * np.nanmean(miss)),
+            "height_error_abs_cm": None if np.isnan(h).all() else float(100 * np.nanmean(np.abs(miss))),
             "methods": rows,
         }
         scores = ", ".join(f"{m} {r['mpjpe_full_cm']:.3f}" for m, r in rows.items())
