@@ -2,6 +2,7 @@
 
 import json
 import math
+from pathlib import Path
 
 from flag_avatar.evaluate import report
 
@@ -99,3 +100,15 @@ def test_the_prior_only_sentence_follows_the_curve():
     moved = text([5.0, 5.8], [150.0, 149.0])
     assert "is not the decoded pose" in moved and "Jacobian" not in moved
     assert "stays near the decoded pose" in text([5.0, 5.02], [150.0, 165.0])
+
+
+def test_the_device_section_says_what_the_calibration_missed():
+    row = {**_row(4.0, 5.0), "hand_error_true_cm": 3.0}
+    sc = {"hands_tracked_share": [1.0, 1.0], "methods": {"flag_temporal_mu": row}}
+    dev = {"seed": 0, "frames": 10, "standing_eye_rise": 0.0313,
+           "scenarios": {"ideal": {**sc, "height_error_cm": None},
+                         "controllers": {**sc, "height_error_cm": -1.39, "height_error_abs_cm": 2.18}}}
+    text = "\n".join(report._device_section({"device": dev}, {}, Path("results.md")))
+    assert "standing eye rise of +3.13 cm misses the true height by 2.18 cm on average (-1.39 cm signed)" in text
+    del dev["scenarios"]["controllers"]
+    assert "misses the true height" not in "\n".join(report._device_section({"device": dev}, {}, Path("results.md")))

@@ -400,7 +400,7 @@ def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[
         "",
         f"`flag_temporal_mu` and `temporal_regressor` on the main table's {dev['frames']} frames (so `ideal` "
         f"is its figure), `library_stream` on {dev.get('stream_frames', dev['frames'])} of them in windows "
-        f"(its latent fit is slow); seed {dev['seed']}.",
+        f"(its latent fit is slow); seed {dev['seed']}.{_calibration_note(dev)}",
         "",
         "| scenario | method | full | upper | lower | hand (given) | hand (true) | hand (tracked) | jitter "
         "m/s² | hands tracked |",
@@ -419,6 +419,17 @@ def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[
               "The sweep varies one perturbation of the controllers scenario at a time (noise on head and "
               "hands alike; the hold error per axis).", ""]
     return L
+
+
+def _calibration_note(dev: dict) -> str:
+    """What the controllers' height calibration missed of the true height, where the section says."""
+    sc = dev["scenarios"].get("controllers", {})
+    if sc.get("height_error_cm") is None:
+        return ""
+    rise = dev.get("standing_eye_rise")
+    used = f" with a standing eye rise of {100 * rise:+.2f} cm" if rise is not None else ""
+    return (f" The height calibration{used} misses the true height by {fmt(sc['height_error_abs_cm'])} cm "
+            f"on average ({fmt(sc['height_error_cm'])} cm signed).")
 
 
 def _calibration_section(results: dict, images: dict[str, Path], path: Path) -> list[str]:
