@@ -22,6 +22,12 @@ def height_mapping(body: BodyModel) -> tuple[float, np.ndarray]:
     return float(m["h0"]), np.asarray(m["coef"], dtype=np.float64)
 
 
+def heights_of(body: BodyModel, betas: np.ndarray) -> np.ndarray:
+    """(N,) standing heights of (N,10) betas through the body's linear height mapping."""
+    h0, coef = height_mapping(body)
+    return h0 + np.asarray(betas, dtype=np.float64) @ coef
+
+
 def betas_for_height(body: BodyModel, height: float, shape: np.ndarray | None = None) -> np.ndarray:
     """(10,) betas of a standing height: betas[1:] start with `shape` (the rest 0), betas[0] solved, within
     +-3."""

@@ -14,6 +14,7 @@ from flag_avatar.device.calibration import betas_for_height, height_for_viewer, 
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
+    STANDING_EYE_RISE,
     STANDING_EYE_RISES,
     VIEWER_REFERENCE_HEIGHT,
     VIEWER_TO_HEAD,
@@ -43,8 +44,7 @@ def device_vectors(body: BodyModel) -> dict:
                                   (0.8, None, None), (2.6, None, None),
                                   (1.62, None, STANDING_EYE_RISES["commercial"])):
         given = None if shape is None else np.array(shape)
-        h = height_for_viewer(body, viewer_y, given) if rise is None else height_for_viewer(
-            body, viewer_y, given, rise=rise)
+        h = height_for_viewer(body, viewer_y, given, rise=STANDING_EYE_RISE if rise is None else rise)
         calibration.append({"viewer_y": viewer_y, "shape": shape, "standing_eye_rise": rise, "height": h,
                             "betas": betas_for_height(body, h, given).tolist()})
     return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",

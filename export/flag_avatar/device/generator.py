@@ -33,7 +33,7 @@ from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.motion import head_yaw, slerp, yaw_rotation
 from flag_avatar.data.split import Split
-from flag_avatar.device.calibration import betas_for_height, height_for_viewer, height_mapping, rest_eyes
+from flag_avatar.device.calibration import betas_for_height, height_for_viewer, heights_of, rest_eyes
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
@@ -137,12 +137,9 @@ def standing_eye_rise(split: Split, body: BodyModel, seed: int = 0) -> dict:
     to VIEWER_REFERENCE_HEIGHT; the median over clips, overall and per source (m)."""
     dev = device_split(split, body, CONTROLLERS, seed)
     _, first = np.unique(np.asarray(split.clip_id), return_index=True)
-    h0, coef = height_mapping(body)
     betas = split.betas.double().numpy()[first]
-    rise = []
-    for b, viewer in zip(betas, dev.viewer_height[first], strict=True):
-        h = h0 + float(coef @ b)
-        rise.append((viewer - rest_eyes(body, b, h)) * VIEWER_REFERENCE_HEIGHT / h)
+    rise = [(viewer - rest_eyes(body, b, h)) * VIEWER_REFERENCE_HEIGHT / h
+            for b, h, viewer in zip(betas, heights_of(body, betas), dev.viewer_height[first], strict=True)]
     r, source = np.array(rise), np.asarray(split.source)[first]
     return {"clips": len(r), "median": float(np.median(r)),
             "by_source": {split.source_name(int(s)): {"clips": int((source == s).sum()),

@@ -25,7 +25,7 @@ from flag_avatar.body.kinematics import head_aligned
 from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.split import Split
-from flag_avatar.device.calibration import height_mapping
+from flag_avatar.device.calibration import heights_of
 from flag_avatar.device.generator import (
     CONTROLLERS,
     HAND_TRACKING,
@@ -86,6 +86,7 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
     row says how many frames it is on."""
     out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
                  "standing_eye_rise": standing_eye_rise, "scenarios": {}}
+    true_heights = heights_of(body, full.betas.numpy()[indices])
     for k, sc in enumerate(SCENARIOS):
         sc = replace(sc, standing_eye_rise=standing_eye_rise)
         t0 = time.perf_counter()
@@ -106,8 +107,7 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
         stream = hands.ik_on(body, s_split, fitted, s_vis)
         rows["library_stream"] = _row(body, s_split, stream, s_vis, s_truth, time.perf_counter() - t1)
         h = dev.height[indices]
-        h0, coef = height_mapping(body)
-        miss = h - (h0 + full.betas.double().numpy()[indices] @ coef)  # calibrated less true height
+        miss = h - true_heights  # calibrated less true height
         out["scenarios"][sc.name] = {
             "scenario": {k2: (list(v) if isinstance(v, tuple) else v) for k2, v in asdict(sc).items()},
             "hands_tracked_share": [float(v) for v in vis.mean(0)],
