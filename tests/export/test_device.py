@@ -140,6 +140,51 @@ def test_calibrated_bodies_come_from_the_viewer_height(body, split):
                                    atol=1e-6)
 
 
+def test_a_height_and_an_arm_span_give_the_likeliest_body_that_has_them(body):
+    from flag_avatar.device.calibration import arm_spans, betas_for_height_and_span, heights_of
+
+    span0 = float(arm_spans(body, np.zeros(10))[0])
+    assert 1.2 < span0 < 1.45  # a T-pose's wrists, for a 1.70 m body
+    h0, _ = height_mapping(body)
+    # The mean body's own measurements give the mean body back.
+    np.testing.assert_allclose(betas_for_height_and_span(body, h0, span0), np.zeros(10), atol=1e-5)
+    for h, a in ((1.6, 1.30), (1.8, 1.38), (1.75, 1.45)):
+        b = betas_for_height_and_span(body, h, a, 1e-4, 1e-4)  # near exact measurements
+        assert abs(heights_of(body, b[None])[0] - h) < 1e-3 and abs(arm_spans(body, b)[0] - a) < 1e-3
+    # With errors the solve trades the two: the less certain measurement gives way.
+    trust_span = betas_for_height_and_span(body, 1.7, 1.45, 0.05, 0.005)
+    trust_height = betas_for_height_and_span(body, 1.7, 1.45, 0.005, 0.05)
+    assert heights_of(body, trust_span[None])[0] > heights_of(body, trust_height[None])[0] + 0.01
+    assert abs(arm_spans(body, trust_span)[0] - 1.45) < 0.01
+    assert np.abs(betas_for_height_and_span(body, 2.5, 2.8)).max() <= 3.0
+
+
+def test_the_arm_span_calibration_reads_the_true_arms_and_changes_nothing_else(body, split):
+    from flag_avatar.device.calibration import arm_spans, heights_of
+    from flag_avatar.device.generator import calibration_errors
+
+    plain = device_split(split, body, CONTROLLERS, seed=4)
+    spans = device_split(split, body, replace(CONTROLLERS, arm_span=True), seed=4)
+    # The same devices (the T-pose draws its own randomness), another body: only the head moves, by what the
+    # viewer offset scales with the calibrated height.
+    torch.testing.assert_close(spans.split.obs[..., :6], plain.split.obs[..., :6])
+    moved = (spans.split.obs[..., 6:] - plain.split.obs[..., 6:]).norm(dim=-1)
+    assert 0 < float(moved.max()) < 0.003
+    assert np.isnan(plain.arm_span).all()
+    first = np.unique(np.asarray(split.clip_id), return_index=True)[1]
+    true_span = arm_spans(body, split.betas.numpy()[first])
+    miss = spans.arm_span[first] - true_span
+    assert np.abs(miss).max() < 0.1 and abs(np.median(miss)) < 0.04  # holds, noise, arms a little off
+    np.testing.assert_allclose(spans.height, heights_of(body, spans.split.betas.double().numpy()), atol=1e-5)
+    # Held exactly, straight arms read the rest span.
+    exact = replace(CONTROLLERS, arm_span=True, hold_cm=0.0, hold_deg=0.0, hand_noise_mm=0.0, tpose_deg=0.0)
+    np.testing.assert_allclose(device_split(split, body, exact).arm_span[first], true_span, atol=1e-5)
+    with pytest.raises(ValueError, match="controllers"):
+        device_split(split, body, replace(HAND_TRACKING, arm_span=True))
+    errors = calibration_errors(split, body)
+    assert errors["clips"] == len(first) and errors["arm_span"]["sigma"] >= 0 and errors["height"]["rms"] >= 0
+
+
 def test_the_stored_golden_vectors_are_current(body):
     import json
 

@@ -1,17 +1,23 @@
 // The device conventions against export/flag_avatar/device (tests/fixtures/device.json): the default viewer
-// offset against the shipped body's eyes, the grip offsets, and the height calibration.
+// offset against the shipped body's eyes, the grip offsets, the height calibration and the arm span calibration.
 import { readFileSync } from 'node:fs';
 import { resolve } from 'node:path';
 import { describe, expect, it } from 'vitest';
 import {
+  ArmSpanCalibration,
+  ARM_SPAN_SIGMA,
+  armSpan,
   BodyModel,
   betasForHeight,
+  betasForHeightAndArmSpan,
+  bodyHeight,
   FlagInputError,
   GRIP_GEOMETRY,
   gripOffset,
   HeightCalibration,
   heightForHead,
   heightForViewer,
+  HEIGHT_SIGMA,
   STANDING_EYE_RISE,
   STANDING_EYE_RISES,
   heightRange,
@@ -28,6 +34,10 @@ interface Fixture {
   standing_eye_rises: { default: number; commercial: number };
   bodies: { betas: number[]; height: number; viewer_to_head: number[] }[];
   grips: Record<string, Record<'left' | 'right', { rotation: number[]; position: number[] }>>;
+  height_sigma: number;
+  arm_span_sigma: number;
+  rest_arm_spans: number[];
+  arm_spans: { height: number; arm_span: number; height_sigma: number; arm_span_sigma: number; betas: number[]; body_height: number; body_arm_span: number }[];
   calibration: { viewer_y: number; shape: number[] | null; standing_eye_rise: number | null; height: number; betas: number[] }[];
 }
 const fixture = JSON.parse(readFileSync(resolve(root, 'tests/fixtures/device.json'), 'utf8')) as Fixture;
@@ -116,5 +126,68 @@ describe('HeightCalibration', () => {
     const est = commercial.add(1.62, 0);
     expect(est?.height).toBeCloseTo(heightForViewer(body, 1.62, undefined, STANDING_EYE_RISES.commercial), 9);
     expect(est?.height ?? 0).toBeGreaterThan(heightForViewer(body, 1.62) + 0.04);
+  });
+});
+
+describe('arm span calibration', () => {
+  it('measures rest arm spans and solves betas of a height and a span as the Python reference does', () => {
+    expect(HEIGHT_SIGMA).toBe(fixture.height_sigma);
+    expect(ARM_SPAN_SIGMA).toBe(fixture.arm_span_sigma);
+    fixture.bodies.forEach((b, i) => expect(armSpan(body, b.betas)).toBeCloseTo(fixture.rest_arm_spans[i], 5));
+    for (const c of fixture.arm_spans) {
+      const betas = betasForHeightAndArmSpan(body, c.height, c.arm_span, { heightSigma: c.height_sigma, armSpanSigma: c.arm_span_sigma });
+      for (let i = 0; i < 10; i++) expect(betas[i]).toBeCloseTo(c.betas[i], 4);
+      expect(armSpan(body, betas)).toBeCloseTo(c.body_arm_span, 4);
+      expect(bodyHeight(body, betas)).toBeCloseTo(c.body_height, 4);
+    }
+  });
+
+  it('meets both measurements when they are exact, and leans on the likelier one otherwise', () => {
+    const exact = betasForHeightAndArmSpan(body, 1.75, 1.4, { heightSigma: 1e-4, armSpanSigma: 1e-4 });
+    expect(armSpan(body, exact)).toBeCloseTo(1.4, 3);
+    const height = (b: ArrayLike<number>): number => bodyHeight(body, b);
+    expect(height(exact)).toBeCloseTo(1.75, 3);
+    // A span that says long arms pulls the body taller when the height is the less certain measurement.
+    const trustSpan = betasForHeightAndArmSpan(body, 1.7, 1.45, { heightSigma: 0.05, armSpanSigma: 0.005 });
+    const trustHeight = betasForHeightAndArmSpan(body, 1.7, 1.45, { heightSigma: 0.005, armSpanSigma: 0.05 });
+    expect(height(trustSpan)).toBeGreaterThan(height(trustHeight) + 0.01);
+    expect(Math.abs(height(trustHeight) - 1.7)).toBeLessThan(0.01);
+    expect(armSpan(body, trustSpan)).toBeCloseTo(1.45, 2);
+  });
+
+  it('rejects bad measurements by name', () => {
+    expect(() => betasForHeightAndArmSpan(body, Number.NaN, 1.4)).toThrow(FlagInputError);
+    expect(() => betasForHeightAndArmSpan(body, 1.7, 0)).toThrow(/armSpan/);
+    expect(() => betasForHeightAndArmSpan(body, 1.7, 1.4, { heightSigma: -1 })).toThrow(/errors.heightSigma/);
+    expect(() => armSpan(body, [0, 0])).toThrow(/betas/);
+  });
+});
+
+describe('ArmSpanCalibration', () => {
+  it('takes the median wrist distance over its seconds, then holds the estimate', () => {
+    const cal = new ArmSpanCalibration({ seconds: 2 });
+    let est = null;
+    for (let i = 0; i <= 60 && !est; i++) {
+      const half = i === 5 ? 0.3 : 0.69; // one arm dropped for a frame
+      est = cal.add([half, 1.4, 0.1], [-0.69, 1.4, 0.1], i * (2000 / 60));
+    }
+    expect(est).not.toBeNull();
+    expect(est!.armSpan).toBeCloseTo(1.38, 9);
+    expect(est!.samples).toBe(61);
+    expect(cal.ready).toBe(true);
+    expect(cal.add([5, 0, 0], [-5, 0, 0], 5000)!.armSpan).toBeCloseTo(1.38, 9);
+    cal.reset();
+    expect(cal.ready).toBe(false);
+    expect(cal.estimate()).toBeNull();
+  });
+
+  it('rejects bad samples by name and keeps what it had', () => {
+    const cal = new ArmSpanCalibration();
+    cal.add([0.7, 1.4, 0], [-0.7, 1.4, 0], 0);
+    expect(() => cal.add([0.7, Number.NaN, 0], [-0.7, 1.4, 0], 10)).toThrow(/leftWrist\[1\]/);
+    expect(() => cal.add([0.7, 1.4, 0], [-0.7, 1.4], 10)).toThrow(/rightWrist/);
+    expect(() => cal.add([0.7, 1.4, 0], [-0.7, 1.4, 0], Number.NaN)).toThrow(/time/);
+    expect(() => new ArmSpanCalibration({ seconds: -1 })).toThrow(/options.seconds/);
+    expect(cal.estimate()).toEqual({ armSpan: 1.4, samples: 1 });
   });
 });

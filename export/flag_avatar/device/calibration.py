@@ -1,6 +1,7 @@
-"""Height calibration, mirrored from the library (web/src/devices/height-calibration.ts): the standing
-height whose eyes, standing straight, sit at the viewer's standing height, and the betas of that height
-(betas[0] from the body's linear height mapping, the others as given)."""
+"""Body calibration, mirrored from the library (web/src/devices/height-calibration.ts and
+arm-span-calibration.ts): the standing height whose eyes, standing straight, sit at the viewer's standing
+height, and the betas of that height (betas[0] from the body's linear height mapping, the others as given);
+or the betas of a height and a T-pose arm span together."""
 
 from __future__ import annotations
 
@@ -8,8 +9,14 @@ import numpy as np
 import torch
 
 from flag_avatar.body.model import BodyModel
-from flag_avatar.body.skeleton import HEAD, NUM_BETAS
-from flag_avatar.device.xr import STANDING_EYE_RISE, VIEWER_REFERENCE_HEIGHT, viewer_to_head
+from flag_avatar.body.skeleton import HEAD, LEFT_WRIST, NUM_BETAS, RIGHT_WRIST
+from flag_avatar.device.xr import (
+    ARM_SPAN_SIGMA,
+    HEIGHT_SIGMA,
+    STANDING_EYE_RISE,
+    VIEWER_REFERENCE_HEIGHT,
+    viewer_to_head,
+)
 
 MAX_HEIGHT_BETA = 3.0  # the solver flags |beta| > 3 as out of distribution
 
@@ -70,3 +77,32 @@ def height_for_viewer(body: BodyModel, viewer_y: float, shape: np.ndarray | None
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if eyes(mid) < viewer_y else (lo, mid)
     return 0.5 * (lo + hi)
+
+
+def arm_spans(body: BodyModel, betas: np.ndarray) -> np.ndarray:
+    """(N,) rest-pose (T-pose) distances between the wrist joints of (N,10) betas, m."""
+    b = torch.as_tensor(np.asarray(betas, dtype=np.float32).reshape(-1, NUM_BETAS))
+    j = body.rest_joints(b).double()
+    return (j[:, LEFT_WRIST] - j[:, RIGHT_WRIST]).norm(dim=-1).numpy()
+
+
+def betas_for_height_and_span(body: BodyModel, height: float, span: float, height_sigma: float = HEIGHT_SIGMA,
+                              span_sigma: float = ARM_SPAN_SIGMA) -> np.ndarray:
+    """(10,) betas of two noisy measurements, a standing height and a T-pose arm span (m): the most likely
+    body under the shape space's unit normal prior with the measurements' normal errors of `height_sigma`
+    and `span_sigma`. Heights are linear in the betas and the span nearly so: a few Gauss-Newton steps,
+    each a rank-2 update of the prior (Woodbury). Within +-3, like betas_for_height."""
+    h0, coef = height_mapping(body)
+    rest = body.rest_joints(torch.eye(NUM_BETAS + 1, NUM_BETAS)[[NUM_BETAS, *range(NUM_BETAS)]])
+    d = (rest[:, LEFT_WRIST] - rest[:, RIGHT_WRIST]).double().numpy()
+    d0, m = d[0], (d[1:] - d[0]).T  # the wrists' difference at betas b: d0 + m @ b, (3,) and (3,10)
+    b = np.zeros(NUM_BETAS)
+    for _ in range(4):
+        diff = d0 + m @ b
+        s = float(np.linalg.norm(diff))
+        g = m.T @ (diff / s)  # the span's gradient at b
+        u = np.stack([coef / height_sigma, g / span_sigma], 1)  # (10,2)
+        r = np.array([(height - h0) / height_sigma, (span - s + g @ b) / span_sigma])
+        y = u @ r
+        b = y - u @ np.linalg.solve(np.eye(2) + u.T @ u, u.T @ y)
+    return np.clip(b, -MAX_HEIGHT_BETA, MAX_HEIGHT_BETA)

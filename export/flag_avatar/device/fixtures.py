@@ -1,5 +1,6 @@
 """Golden vectors of the device conventions, shared with the TypeScript suite (tests/fixtures/device.json):
-the default viewer offset against the shipped body's eyes, the grip offsets, and the height calibration.
+the default viewer offset against the shipped body's eyes, the grip offsets, the height calibration and the
+betas of a height and an arm span.
 
     python -m flag_avatar.device.fixtures
 """
@@ -10,10 +11,19 @@ import numpy as np
 import torch
 
 from flag_avatar.body.model import BodyModel
-from flag_avatar.device.calibration import betas_for_height, height_for_viewer, height_mapping
+from flag_avatar.device.calibration import (
+    arm_spans,
+    betas_for_height,
+    betas_for_height_and_span,
+    height_for_viewer,
+    height_mapping,
+    heights_of,
+)
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
+    ARM_SPAN_SIGMA,
     GRIP_GEOMETRY,
+    HEIGHT_SIGMA,
     STANDING_EYE_RISE,
     STANDING_EYE_RISES,
     VIEWER_REFERENCE_HEIGHT,
@@ -47,7 +57,16 @@ def device_vectors(body: BodyModel) -> dict:
         h = height_for_viewer(body, viewer_y, given, rise=STANDING_EYE_RISE if rise is None else rise)
         calibration.append({"viewer_y": viewer_y, "shape": shape, "standing_eye_rise": rise, "height": h,
                             "betas": betas_for_height(body, h, given).tolist()})
+    spans = [{"height": h, "arm_span": a, "height_sigma": sh, "arm_span_sigma": sa,
+              "betas": (b := betas_for_height_and_span(body, h, a, sh, sa)).tolist(),
+              "body_height": float(heights_of(body, b[None])[0]),
+              "body_arm_span": float(arm_spans(body, b)[0])}
+             for h, a, sh, sa in ((1.70, 1.33, HEIGHT_SIGMA, ARM_SPAN_SIGMA),
+                                  (1.62, 1.66, HEIGHT_SIGMA, ARM_SPAN_SIGMA), (1.88, 1.80, 0.05, 0.01),
+                                  (1.55, 1.20, 1e-4, 1e-4), (2.4, 2.6, 0.01, 0.01))]
     return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",
+            "height_sigma": HEIGHT_SIGMA, "arm_span_sigma": ARM_SPAN_SIGMA, "arm_spans": spans,
+            "rest_arm_spans": [float(v) for v in arm_spans(body, np.array([r["betas"] for r in bodies]))],
             "viewer_to_head": VIEWER_TO_HEAD.tolist(), "reference_height": VIEWER_REFERENCE_HEIGHT,
             "standing_eye_rises": STANDING_EYE_RISES,
             "bodies": bodies, "grips": grips, "calibration": calibration}

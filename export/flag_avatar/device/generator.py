@@ -29,11 +29,19 @@ import numpy as np
 import torch
 
 from flag_avatar import rotations as R
+from flag_avatar.body.kinematics import fk
 from flag_avatar.body.model import BodyModel
 from flag_avatar.body.skeleton import LEFT_WRIST, RIGHT_WRIST
 from flag_avatar.data.motion import head_yaw, slerp, yaw_rotation
 from flag_avatar.data.split import Split
-from flag_avatar.device.calibration import betas_for_height, height_for_viewer, heights_of, rest_eyes
+from flag_avatar.device.calibration import (
+    arm_spans,
+    betas_for_height,
+    betas_for_height_and_span,
+    height_for_viewer,
+    heights_of,
+    rest_eyes,
+)
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
@@ -67,6 +75,11 @@ class Scenario:
     fov_tilt_deg: float = 30.0
     calibration_s: float = 10.0
     standing_eye_rise: float = STANDING_EYE_RISE  # the calibration's, for the model set's training data
+    # With 'calibrated' controllers: the calibration also reads the arm span from a T-pose held for
+    # `tpose_s` (each arm `tpose_deg` off horizontal and forward, its elbow bent as much, per clip).
+    arm_span: bool = False
+    tpose_deg: float = 8.0
+    tpose_s: float = 2.0
 
 
 IDEAL = Scenario("ideal")
@@ -91,6 +104,7 @@ class DeviceSplit:
     height: np.ndarray
     scenario: Scenario
     viewer_height: np.ndarray
+    arm_span: np.ndarray  # the calibration's T-pose arm span (m; nan if none)
 
 
 def _rot_about(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -131,6 +145,48 @@ def _sample_back(pos: np.ndarray, rot: np.ndarray, clip: np.ndarray, frame: np.n
     return p, R.quaternion_to_matrix(torch.from_numpy(q)).numpy()
 
 
+def _held_grip(wrist_p: np.ndarray, wrist_r: np.ndarray, hand: str, m: np.ndarray, o: np.ndarray,
+               hold_r: np.ndarray, hold_t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The grip poses (N,3), (N,3,3) of a controller held a little off (`hold_r` (N,3,3), `hold_t` (N,3) in
+    grip coordinates) by wrist joints at `wrist_p` (N,3) turned `wrist_r` (N,3,3): the inverse of the grip
+    table's offset (m, o)."""
+    g_r = wrist_r @ WEBXR_ROTATIONS[hand].T @ m.T  # the wrist joint space, then the grip
+    g_p = wrist_p - np.einsum("nij,j->ni", g_r, o)
+    return g_p + np.einsum("nij,nj->ni", g_r, hold_t), g_r @ hold_r
+
+
+def _grip_to_wrist(grip_p: np.ndarray, grip_r: np.ndarray, o: np.ndarray) -> np.ndarray:
+    """Where the library puts the wrist joint (N,3) of grips (N,3), (N,3,3): the grip table's offset."""
+    return grip_p + np.einsum("nij,j->ni", grip_r, o)
+
+
+def tpose_spans(body: BodyModel, sc: Scenario, betas: np.ndarray, holds: dict,
+                rng: np.random.Generator) -> np.ndarray:
+    """Per clip, the arm span the library's ArmSpanCalibration reads: the median distance between the wrists
+    it derives from the controllers over `sc.tpose_s` of a T-pose held by the clip's true body (`betas`
+    (C,10)), each arm off the T-pose by normal angles of `sc.tpose_deg` (up/down and forward/back at the
+    shoulder) and its elbow bent by the absolute of one, the controllers held as during the clip (`holds`:
+    per hand, per clip rotations and offsets), each sample with the scenario's hand noise (m)."""
+    c = len(betas)
+    pose = np.zeros((c, 22, 3))
+    for shoulder, elbow in ((16, 18), (17, 19)):
+        pose[:, shoulder, 1:] = np.radians(rng.normal(scale=sc.tpose_deg, size=(c, 2)))
+        pose[:, elbow, 1] = np.radians(np.abs(rng.normal(scale=sc.tpose_deg, size=c)))
+    with torch.no_grad():
+        joints, rots = fk(body, torch.from_numpy(betas).float(), torch.from_numpy(pose).float())
+    joints, rots = joints.double().numpy(), rots.double().numpy()
+    geometry = GRIP_GEOMETRY[sc.profile]
+    wrists = []
+    for hand, joint in zip(HANDS, (LEFT_WRIST, RIGHT_WRIST), strict=True):
+        m, o = grip_offset(geometry, hand)
+        g_p, g_r = _held_grip(joints[:, joint], rots[:, joint], hand, m, o, *holds[hand])
+        wrists.append(_grip_to_wrist(g_p, g_r, o))
+    n = max(1, round(sc.tpose_s * (sc.rate_hz or FPS)))
+    noise = rng.normal(scale=sc.hand_noise_mm / 1000.0, size=(2, n, c, 3))
+    d = np.linalg.norm((wrists[0] + noise[0]) - (wrists[1] + noise[1]), axis=-1)  # (n, c)
+    return np.median(d, axis=0)
+
+
 def standing_eye_rise(split: Split, body: BodyModel, seed: int = 0) -> dict:
     """What HeightCalibration's STANDING_EYE_RISE is fitted to: per clip of `split`, the standing viewer
     height the controllers scenario's calibration reads less the rest eyes of the clip's true body, scaled
@@ -145,6 +201,26 @@ def standing_eye_rise(split: Split, body: BodyModel, seed: int = 0) -> dict:
             "by_source": {split.source_name(int(s)): {"clips": int((source == s).sum()),
                                                       "median": float(np.median(r[source == s]))}
                           for s in np.unique(source)}}
+
+
+def calibration_errors(split: Split, body: BodyModel, seed: int = 0, rise: float = STANDING_EYE_RISE) -> dict:
+    """What the body calibration's HEIGHT_SIGMA and ARM_SPAN_SIGMA are fitted to: per clip of `split`, the
+    controllers scenario's calibrated height (from the standing viewer) and T-pose arm span less the true
+    body's, with the standing eye rise `rise`; their median, robust spread (1.4826 x the median absolute
+    deviation) and root mean square, m."""
+    dev = device_split(split, body, replace(CONTROLLERS, arm_span=True, standing_eye_rise=rise), seed)
+    _, first = np.unique(np.asarray(split.clip_id), return_index=True)
+    betas = split.betas.double().numpy()[first]
+    standing = np.array([height_for_viewer(body, float(y), rise=rise)
+                         for y in dev.viewer_height[first]])
+
+    def spread(miss: np.ndarray) -> dict:
+        med = float(np.median(miss))
+        return {"median": med, "sigma": float(1.4826 * np.median(np.abs(miss - med))),
+                "rms": float(np.sqrt(np.mean(miss**2)))}
+
+    return {"clips": len(first), "height": spread(standing - heights_of(body, betas)),
+            "arm_span": spread(dev.arm_span[first] - arm_spans(body, betas))}
 
 
 def standing_viewer_heights(viewer_y: np.ndarray, clip: np.ndarray, frame: np.ndarray,
@@ -177,7 +253,7 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     sc, n = scenario, len(split)
     rng = np.random.default_rng(seed)
     clip, frame = np.asarray(split.clip_id), np.asarray(split.frame)
-    ids, inv = np.unique(clip, return_inverse=True)
+    ids, first, inv = np.unique(clip, return_index=True, return_inverse=True)
     yaw0 = yaw_rotation(split.yaw.double().numpy())  # canonical -> world
     origin0 = split.origin.double().numpy()
     floor_world = origin0[:, 1]
@@ -194,17 +270,16 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
         view_p = view_p + np.einsum("nij,nj->ni", rot[:, 0], eyes)
     # The hands as their devices report them.
     hand_p, hand_r = pos[:, 1:].copy(), rot[:, 1:].copy()
-    grips = {}
+    grips, holds = {}, {}
     if sc.hands == "controllers":
         geometry = GRIP_GEOMETRY[sc.profile]
         for k, hand in enumerate(HANDS):
             m, o = grip_offset(geometry, hand)
-            ws = rot[:, 1 + k] @ WEBXR_ROTATIONS[hand].T  # the wrist joint space
-            g_r = ws @ m.T
-            g_p = pos[:, 1 + k] - np.einsum("nij,j->ni", g_r, o)
-            hold_r = _random_rotations(rng, (len(ids),), sc.hold_deg)[inv]
-            hold_t = rng.normal(scale=sc.hold_cm / 100.0, size=(len(ids), 3))[inv]
-            grips[hand] = (g_p + np.einsum("nij,nj->ni", g_r, hold_t), g_r @ hold_r, m, o)
+            holds[hand] = (_random_rotations(rng, (len(ids),), sc.hold_deg),
+                           rng.normal(scale=sc.hold_cm / 100.0, size=(len(ids), 3)))  # per clip
+            g_p, g_r = _held_grip(pos[:, 1 + k], rot[:, 1 + k], hand, m, o, holds[hand][0][inv],
+                                  holds[hand][1][inv])
+            grips[hand] = (g_p, g_r, m, o)
     devices_p = np.concatenate([view_p[:, None], hand_p], 1)
     devices_r = np.concatenate([view_r[:, None], hand_r], 1)
     if grips:
@@ -218,11 +293,23 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     # What the library makes of them: the calibrated body, the head joint, the wrists.
     heights = np.full(len(ids), np.nan)  # per clip
     standing = np.full(len(ids), np.nan)
+    spans = np.full(len(ids), np.nan)
     if sc.body == "calibrated":
         standing = standing_viewer_heights(devices_p[:, 0, 1] - floor_world, clip, frame, split.contacts,
                                            sc.calibration_s)
         heights = np.array([height_for_viewer(body, float(y), rise=sc.standing_eye_rise) for y in standing])
-        new_betas = torch.from_numpy(np.stack([betas_for_height(body, h) for h in heights])[inv])
+        if sc.arm_span:
+            if not grips:
+                raise ValueError(f"scenario {sc.name!r}: the arm span is read from controllers "
+                                 "(hands='controllers')")
+            # Its own draws, so the other scenarios' stay as they were.
+            spans = tpose_spans(body, sc, betas.numpy()[first], holds, np.random.default_rng([seed, 1]))
+            clip_betas = np.stack([betas_for_height_and_span(body, h, a)
+                                   for h, a in zip(heights, spans, strict=True)])
+            heights = heights_of(body, clip_betas)  # the calibrated body's: the viewer offset scales with it
+        else:
+            clip_betas = np.stack([betas_for_height(body, h) for h in heights])
+        new_betas = torch.from_numpy(clip_betas[inv])
     elif sc.body == "mean":
         new_betas = torch.zeros_like(betas)
     else:
@@ -236,9 +323,8 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
     for k, hand in enumerate(HANDS):
         if hand in grips:
             m, o = grips[hand][2], grips[hand][3]
-            ws = devices_r[:, 1 + k] @ m
-            wrist_p[:, k] = devices_p[:, 1 + k] + np.einsum("nij,j->ni", devices_r[:, 1 + k], o)
-            wrist_r[:, k] = ws @ WEBXR_ROTATIONS[hand]
+            wrist_p[:, k] = _grip_to_wrist(devices_p[:, 1 + k], devices_r[:, 1 + k], o)
+            wrist_r[:, k] = devices_r[:, 1 + k] @ m @ WEBXR_ROTATIONS[hand]
     visible = np.ones((n, 2))
     if sc.hands == "hand_tracking":
         d = np.einsum("nji,nkj->nki", devices_r[:, 0], wrist_p - devices_p[:, :1])  # viewer coordinates
@@ -269,4 +355,4 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
                   pose=pose.float(), trans=trans.float(), yaw=torch.from_numpy(yaw).float(),
                   origin=torch.from_numpy(origin).float())
     return DeviceSplit(out, torch.from_numpy(visible).float(), joints[:, [LEFT_WRIST, RIGHT_WRIST]].float(),
-                       heights[inv], sc, standing[inv])
+                       heights[inv], sc, standing[inv], spans[inv])

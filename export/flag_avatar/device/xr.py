@@ -63,6 +63,12 @@ VIEWER_REFERENCE_HEIGHT = 1.6972
 STANDING_EYE_RISES = {"default": 0.0313, "commercial": -0.0215}
 STANDING_EYE_RISE = STANDING_EYE_RISES["default"]
 
+# How far the two measurements of the body calibration miss, m (normal errors): the height from the standing
+# viewer and the arm span from a held T-pose (`python -m flag_avatar.device calibration-errors`, robust
+# spreads over a build's train clips). devices/arm-span-calibration.ts's HEIGHT_SIGMA and ARM_SPAN_SIGMA.
+HEIGHT_SIGMA = 0.019
+ARM_SPAN_SIGMA = 0.024
+
 
 def viewer_to_head(height: float | None = None) -> np.ndarray:
     """The library's default viewer-to-head-joint offset (3,) for a standing height (m; None: the body's)."""

@@ -3,7 +3,8 @@
 viewer at the eyes, the body calibrated from the standing height) and `hand_tracking` (wrists that drop
 out of the cameras' view), each also without the library's default viewer offset (`*_no_offset`, the
 viewer taken as the head joint, as the library did before it had one); and the controllers with the true
-body shape given (`controllers_true_body`), which says what the height calibration leaves unknown.
+body shape given (`controllers_true_body`), which says what the height calibration leaves unknown, and
+with the body calibrated from the height and a T-pose's arm span (`controllers_arm_span`).
 
 Rows: `flag_temporal_mu`, `library_stream` (the default set with the library's stream fit, fit:
 'latent+ik': the latent fit warm-started frame to frame, then the arm IK; hidden hands are neither fitted
@@ -49,6 +50,8 @@ SCENARIOS: tuple[Scenario, ...] = (
     replace(CONTROLLERS, name="controllers_true_body", body="true"),
     HAND_TRACKING,
     replace(HAND_TRACKING, name="hand_tracking_no_offset", offset="none"),
+    # The body calibrated from the standing height and a T-pose's arm span (ArmSpanCalibration).
+    replace(CONTROLLERS, name="controllers_arm_span", arm_span=True),
 )
 # The robustness sweep: the controllers scenario with one perturbation varied, the others as there.
 NOISE_MM = (0.0, 2.0, 5.0, 10.0)  # tracking noise of the head and the hands

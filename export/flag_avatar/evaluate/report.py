@@ -392,7 +392,10 @@ def _device_section(results: dict, images: dict[str, Path], path: Path) -> list[
         "1 ms of timestamp jitter; and the body calibrated from the standing viewer height, not the true "
         "shape. The library's default viewer-to-head offset is applied (`*_no_offset`: the viewer taken "
         "as the head joint, as the library did before; `controllers_true_body`: the controllers with the "
-        "true shape given, which says what the unknown body costs). The shipped sets were trained on "
+        "true shape given, which says what the unknown body costs; `controllers_arm_span`: the body "
+        "calibrated from the standing height and the arm span of a T-pose held for 2 s, read from the "
+        "controllers held as in the clip, each arm up to a few degrees off and its elbow a little bent: "
+        "`ArmSpanCalibration`). The shipped sets were trained on "
         "ideal input: these are the figures before any training for devices. `library_stream` is the "
         "default set with "
         "the stream fit (fit: 'latent+ik'). Hand error: to the hands the library was given (the "
@@ -428,8 +431,13 @@ def _calibration_note(dev: dict) -> str:
         return ""
     rise = dev.get("standing_eye_rise")
     used = f" with a standing eye rise of {100 * rise:+.2f} cm" if rise is not None else ""
-    return (f" The height calibration{used} misses the true height by {fmt(sc['height_error_abs_cm'])} cm "
-            f"on average ({fmt(sc['height_error_cm'])} cm signed).")
+    note = (f" The height calibration{used} misses the true height by {fmt(sc['height_error_abs_cm'])} cm "
+            f"on average ({fmt(sc['height_error_cm'])} cm signed)")
+    span = dev["scenarios"].get("controllers_arm_span", {})
+    if span.get("height_error_cm") is not None:
+        note += (f"; with the arm span the calibrated body's height misses it by "
+                 f"{fmt(span['height_error_abs_cm'])} cm ({fmt(span['height_error_cm'])} cm signed)")
+    return note + "."
 
 
 def _calibration_section(results: dict, images: dict[str, Path], path: Path) -> list[str]:

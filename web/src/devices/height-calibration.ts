@@ -27,7 +27,8 @@ export const MAX_HEIGHT_BETA = 3;
 
 const states = new WeakMap<BodyModel, BodyState>();
 
-function mapping(body: BodyModel): { h0: number; coef: readonly number[] } {
+/** The body's linear height mapping (height = h0 + coef . betas); throws where the body file has none. @internal */
+export function mapping(body: BodyModel): { h0: number; coef: readonly number[] } {
   const m = body.heightMapping;
   if (!m || !(Math.abs(m.coef[0]) > 1e-6)) throw new BodyInputError('body', 'the body file has no height mapping (shape_space.height in its header)');
   return m;
@@ -39,6 +40,18 @@ function checkShape(shape: ArrayLike<number> | undefined): void {
     throw new FlagInputError('shape', `expected up to ${NUM_BETAS - 1} betas (betas[1..]), got ${describe(shape)}`);
   }
   for (let i = 0; i < shape.length; i++) if (!Number.isFinite(shape[i])) throw new FlagInputError(`shape[${i}]`, `expected a finite number, got ${describe(shape[i])}`);
+}
+
+/** The standing height (m) of a body of `betas` through the body's linear height mapping (calibration.py heights_of). */
+export function bodyHeight(body: BodyModel, betas: ArrayLike<number>): number {
+  const m = mapping(body);
+  if (typeof betas !== 'object' || betas === null || betas.length !== NUM_BETAS) throw new FlagInputError('betas', `expected ${NUM_BETAS} numbers, got ${describe(betas)}`);
+  let h = m.h0;
+  for (let i = 0; i < NUM_BETAS; i++) {
+    if (!Number.isFinite(betas[i])) throw new FlagInputError(`betas[${i}]`, `expected a finite number, got ${describe(betas[i])}`);
+    h += m.coef[i] * betas[i];
+  }
+  return h;
 }
 
 /** The heights the calibration reaches with |betas[0]| <= MAX_HEIGHT_BETA (the others at zero), m. */
