@@ -1,5 +1,6 @@
 // The WebXR path under the IWER emulated Quest 3 (`?iwer`): Enter VR, then scripted headset and
-// controller / hand-tracking poses drive the solver, the wrists follow, squeeze calibrates the height.
+// controller / hand-tracking poses drive the solver, the wrists follow, squeeze calibrates the height (and
+// the arm span in a T-pose).
 import type { XRDevice } from 'iwer';
 import type { Page } from 'playwright-core';
 import { describe, expect, it } from 'vitest';
@@ -88,6 +89,25 @@ describe('demo page (WebXR, IWER emulated Quest 3)', () => {
     expect(calibrated.betas[0]).toBeLessThan(before.betas[0]);
     await page.evaluate(() => (window.__flagDemo?.emulator as XRDevice).controllers.left?.updateButtonValue('squeeze', 0));
     await place(page, 'head', [0, 1.6, 0]);
+  });
+
+  it('squeezing in a T-pose calibrates the arm span as well: longer arms than the height alone gives', async () => {
+    await place(page, 'head', [0, 1.62, 0]);
+    await place(page, 'controller-left', [-0.74, 1.4, 0]);
+    await place(page, 'controller-right', [0.74, 1.4, 0]);
+    const before = await settled(page);
+    expect(before.settings.shape[0]).toBe(0);
+    await page.evaluate(() => (window.__flagDemo?.emulator as XRDevice).controllers.right?.updateButtonValue('squeeze', 1));
+    await page.waitForFunction(() => (window.__flagDemo?.snapshot().settings.shape[0] ?? 0) !== 0, undefined, { timeout: 20_000 });
+    const calibrated = await settled(page);
+    expect(await page.textContent('#hud-status')).toMatch(/arm span 1\.[45]\d m/);
+    // A 1.48 m span at this height is long for the mean body's proportions (1.33 m at 1.70 m): the betas that
+    // lengthen the arms (betas[1] < 0 on the shipped body) move.
+    expect(calibrated.settings.shape[0]).toBeLessThan(-0.5);
+    expect(calibrated.betas[1]).toBeCloseTo(calibrated.settings.shape[0], 5);
+    expect(calibrated.settings.height).toBeGreaterThan(1.6);
+    expect(calibrated.settings.height).toBeLessThan(1.9);
+    await page.evaluate(() => (window.__flagDemo?.emulator as XRDevice).controllers.right?.updateButtonValue('squeeze', 0));
   });
 
   it('hand tracking is preferred when present: the wrist joints feed the solver', async () => {

@@ -1,9 +1,9 @@
 // The demo's only door to the library: the solver (FlagAvatar, inference in a worker) and the body mesh
 // (BodyModel, CPU skinning). Everything else in web/demo talks to the small interfaces below.
-import { betasForHeight, FEET, FlagAvatar, heightForHead, heightRange, MODEL_FOLDERS, type ModelChoice, type TrackingInput } from '../src/index.js';
+import { betasForHeight, betasForHeightAndArmSpan, bodyHeight, FEET, FlagAvatar, heightForHead, heightRange, MODEL_FOLDERS, type ModelChoice, type TrackingInput } from '../src/index.js';
 import { BodyModel, type BodyState, JOINT_PARENTS, readBodyAsset } from '../src/body/index.js';
 import type { BodyTopology } from './body-view.js';
-import type { LatentChoice } from './settings.js';
+import { type LatentChoice, SHAPE_SLIDERS } from './settings.js';
 import type { TrackerPose } from './targets.js';
 
 export const NUM_JOINTS = 22;
@@ -72,6 +72,8 @@ export interface DemoBody extends BodyTopology {
     betas(height: number, shape: readonly number[]): Float32Array;
     /** The standing height whose rest head joint is at `headY` (a headset's head joint while standing straight). */
     forHead(headY: number, shape: readonly number[]): number;
+    /** Height and shape sliders of a standing head height and a T-pose arm span (m): the library's betasForHeightAndArmSpan. */
+    forHeadAndArmSpan(headY: number, span: number): { height: number; shape: number[] };
     /** The heights the betas reach, in whole centimetres (the slider's steps). */
     readonly range: [number, number];
   } | null;
@@ -177,7 +179,15 @@ function createBody(bytes: Uint8Array, source: string): DemoBody {
     weights,
     parents: JOINT_PARENTS,
     height: mapping
-      ? { betas: (h, shape) => betasForHeight(model, h, shape), forHead: (y, shape) => heightForHead(model, y, shape), range: sliderRange(heightRange(model)) }
+      ? {
+          betas: (h, shape) => betasForHeight(model, h, shape),
+          forHead: (y, shape) => heightForHead(model, y, shape),
+          forHeadAndArmSpan(y, span) {
+            const betas = betasForHeightAndArmSpan(model, heightForHead(model, y), span);
+            return { height: bodyHeight(model, betas), shape: Array.from(betas.subarray(1, 1 + SHAPE_SLIDERS)) };
+          },
+          range: sliderRange(heightRange(model)),
+        }
       : null,
     restJoints(betas) {
       return Float32Array.from(model.restJoints(betas, state));

@@ -289,14 +289,31 @@ async function main(): Promise<void> {
   const savedCamera = { position: new THREE.Vector3(), target: new THREE.Vector3() };
   const calibrateButton = byId<HTMLButtonElement>('calibrate');
   const hands: Record<'left' | 'right', HandSource | 'none'> = { left: 'none', right: 'none' };
+  // Squeezed standing straight: the height; with the arms held out level (a T-pose), the arm span too.
   const calibrate = (): void => {
-    if (!range) return;
+    if (!range || !body.height) return;
     const headY = targets.pose('head').position[1];
-    settings.height = Math.round((body.height?.forHead(headY, settings.shape) ?? settings.height) * 100) / 100;
+    const span = tPoseSpan(headY);
+    if (span === null) {
+      settings.height = Math.round(body.height.forHead(headY, settings.shape) * 100) / 100;
+    } else {
+      const fit = body.height.forHeadAndArmSpan(headY, span);
+      settings.height = Math.round(fit.height * 100) / 100;
+      settings.shape.splice(0, fit.shape.length, ...fit.shape.map((v) => Math.round(v * 100) / 100));
+    }
     xrSession?.setHeight(settings.height);
     panel.sync();
-    onSetting('height');
-    hud.status(`calibrated: ${settings.height.toFixed(2)} m`);
+    onSetting('height'); // recomputes the betas from the height and the shape sliders
+    hud.status(`calibrated: ${settings.height.toFixed(2)} m${span === null ? '' : `, arm span ${span.toFixed(2)} m`}`);
+  };
+  /** The wrists' distance while both hands are tracked, level with each other and below the head, at least 1 m apart. */
+  const tPoseSpan = (headY: number): number | null => {
+    if (hands.left === 'none' || hands.right === 'none') return null;
+    const l = targets.pose('leftHand').position;
+    const r = targets.pose('rightHand').position;
+    const span = Math.hypot(l[0] - r[0], l[1] - r[1], l[2] - r[2]);
+    const level = Math.abs(l[1] - r[1]) < 0.15 && Math.max(l[1], r[1]) < headY && Math.min(l[1], r[1]) > headY - 0.5;
+    return level && span > 1 ? span : null;
   };
   calibrateButton.addEventListener('click', calibrate);
 
