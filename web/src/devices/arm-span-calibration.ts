@@ -6,6 +6,7 @@ import type { BodyModel, BodyState } from '../body/model.js';
 import { LEFT_WRIST_JOINT as LW, NUM_BETAS, RIGHT_WRIST_JOINT as RW } from '../body/skeleton.js';
 import { describe, FlagInputError } from '../errors/index.js';
 import { mapping, MAX_HEIGHT_BETA } from './height-calibration.js';
+import { calibrationSeconds, TimedMedian } from './timed-median.js';
 
 /**
  * How far the two measurements miss, m (normal errors): the height from the standing viewer
@@ -155,16 +156,12 @@ function readPoint(p: ArrayLike<number>, field: string): void {
  * caller; the median ignores a dropped arm.
  */
 export class ArmSpanCalibration {
-  private readonly seconds: number;
-  private readonly spans: number[] = [];
-  private start: number | null = null;
+  private readonly spans: TimedMedian;
   private result: ArmSpanEstimate | null = null;
 
   constructor(options: ArmSpanCalibrationOptions = {}) {
     if (typeof options !== 'object' || options === null) throw new FlagInputError('options', `expected an object, got ${describe(options)}`);
-    const seconds = options.seconds ?? 2;
-    if (typeof seconds !== 'number' || !(seconds >= 0) || !Number.isFinite(seconds)) throw new FlagInputError('options.seconds', `expected a number of seconds >= 0, got ${describe(seconds)}`);
-    this.seconds = seconds;
+    this.spans = new TimedMedian(calibrationSeconds(options.seconds));
   }
 
   /** One frame: both wrists (m, any shared frame) at `time` (ms). Returns the estimate once `seconds` have passed. */
@@ -173,18 +170,15 @@ export class ArmSpanCalibration {
     readPoint(rightWrist, 'rightWrist');
     if (typeof time !== 'number' || !Number.isFinite(time)) throw new FlagInputError('time', `expected a finite number of milliseconds, got ${describe(time)}`);
     if (this.result) return this.result;
-    this.start ??= time;
-    this.spans.push(Math.hypot(leftWrist[0] - rightWrist[0], leftWrist[1] - rightWrist[1], leftWrist[2] - rightWrist[2]));
-    if (time - this.start >= this.seconds * 1000) this.result = this.estimate();
+    const span = Math.hypot(leftWrist[0] - rightWrist[0], leftWrist[1] - rightWrist[1], leftWrist[2] - rightWrist[2]);
+    if (this.spans.add(span, time)) this.result = this.estimate();
     return this.result;
   }
 
   /** The estimate from what was collected so far (null before the first frame). */
   estimate(): ArmSpanEstimate | null {
-    const n = this.spans.length;
-    if (n === 0) return null;
-    const sorted = [...this.spans].sort((a, b) => a - b);
-    return { armSpan: n % 2 ? sorted[(n - 1) / 2] : (sorted[n / 2 - 1] + sorted[n / 2]) / 2, samples: n };
+    const armSpan = this.spans.median();
+    return armSpan === null ? null : { armSpan, samples: this.spans.count };
   }
 
   /** True once `seconds` of wrist pairs were collected. */
@@ -194,8 +188,7 @@ export class ArmSpanCalibration {
 
   /** Starts over (the wearer holds the T-pose again). */
   reset(): void {
-    this.spans.length = 0;
-    this.start = null;
+    this.spans.reset();
     this.result = null;
   }
 }

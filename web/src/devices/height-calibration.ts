@@ -6,6 +6,7 @@ import { BodyInputError } from '../body/errors.js';
 import type { BodyModel, BodyState } from '../body/model.js';
 import { HEAD_JOINT as HEAD, NUM_BETAS } from '../body/skeleton.js';
 import { describe, FlagInputError } from '../errors/index.js';
+import { calibrationSeconds, TimedMedian } from './timed-median.js';
 import { VIEWER_REFERENCE_HEIGHT, VIEWER_TO_HEAD } from './viewer-offset.js';
 
 /**
@@ -139,11 +140,9 @@ export interface HeightEstimate {
  * The median ignores a glance down or a bob.
  */
 export class HeightCalibration {
-  private readonly seconds: number;
   private readonly shape: ArrayLike<number> | undefined;
   private readonly standingEyeRise: number;
-  private readonly heights: number[] = [];
-  private start: number | null = null;
+  private readonly heights: TimedMedian;
   private result: HeightEstimate | null = null;
 
   constructor(
@@ -151,13 +150,11 @@ export class HeightCalibration {
     options: HeightCalibrationOptions = {},
   ) {
     mapping(body);
-    const seconds = options.seconds ?? 2;
-    if (typeof seconds !== 'number' || !(seconds >= 0) || !Number.isFinite(seconds)) throw new FlagInputError('options.seconds', `expected a number of seconds >= 0, got ${describe(seconds)}`);
+    this.heights = new TimedMedian(calibrationSeconds(options.seconds));
     checkShape(options.shape);
     const rise = options.standingEyeRise ?? STANDING_EYE_RISE;
     checkRise(rise, 'options.standingEyeRise');
     this.standingEyeRise = rise;
-    this.seconds = seconds;
     this.shape = options.shape === undefined ? undefined : Array.from(options.shape);
   }
 
@@ -166,18 +163,14 @@ export class HeightCalibration {
     if (typeof viewerY !== 'number' || !Number.isFinite(viewerY)) throw new FlagInputError('viewerY', `expected a finite number of metres, got ${describe(viewerY)}`);
     if (typeof time !== 'number' || !Number.isFinite(time)) throw new FlagInputError('time', `expected a finite number of milliseconds, got ${describe(time)}`);
     if (this.result) return this.result;
-    this.start ??= time;
-    this.heights.push(viewerY);
-    if (time - this.start >= this.seconds * 1000) this.result = this.estimate();
+    if (this.heights.add(viewerY, time)) this.result = this.estimate();
     return this.result;
   }
 
   /** The estimate from what was collected so far (null before the first frame). */
   estimate(): HeightEstimate | null {
-    if (this.heights.length === 0) return null;
-    const sorted = [...this.heights].sort((a, b) => a - b);
-    const n = sorted.length;
-    const viewerHeight = n % 2 ? sorted[(n - 1) / 2] : (sorted[n / 2 - 1] + sorted[n / 2]) / 2;
+    const viewerHeight = this.heights.median();
+    if (viewerHeight === null) return null;
     const height = heightForViewer(this.body, viewerHeight, this.shape, this.standingEyeRise);
     const [lo, hi] = heightRange(this.body);
     return { height, betas: betasForHeight(this.body, height, this.shape), viewerHeight, clamped: height <= lo || height >= hi };
@@ -190,8 +183,7 @@ export class HeightCalibration {
 
   /** Starts over (the wearer stands straight again). */
   reset(): void {
-    this.heights.length = 0;
-    this.start = null;
+    this.heights.reset();
     this.result = null;
   }
 }
