@@ -218,9 +218,10 @@ def temporal() -> Config:
     were no better on validation), with NLL weight 0.3 (0.1 lost on validation once the condition
     holds the window), joint weight 10 (4.46 cm full body on validation against 4.54 at 5 and 4.63
     at 1), speed weight 2 and a weight average of decay 0.999 (two seeds: 4.49 cm mean and jitter 3.3
-    m/s^2, against 4.55 and 4.4 without both). Validation every 500 steps."""
+    m/s^2, against 4.55 and 4.4 without both), foot speed weight 1 (seeds 1 and 2: 4.45 cm mean, foot
+    skating planted 2.88 cm/s, against 4.51 and 3.19 without). Validation every 500 steps."""
     return Config(name="temporal", train=TrainConfig(eval_every=500, w_nll=0.3, w_joints=10.0, w_speed=2.0,
-                                                     ema=0.999),
+                                                     w_foot_speed=1.0, ema=0.999),
                   temporal=TemporalConfig(window=30))
 
 
