@@ -114,7 +114,7 @@ def test_frame_t_does_not_see_later_frames() -> None:
 def test_window_one_is_the_per_frame_model() -> None:
     with pytest.raises(ValueError, match="train.w_speed=0"):
         get_config("temporal", ["temporal.window=1"])  # the shipped temporal set trains on pairs
-    model = FlagModel(get_config("temporal", ["temporal.window=1", "train.w_speed=0"]))
+    model = FlagModel(get_config("temporal", ["temporal.window=1", "train.w_speed=0", "train.w_foot_speed=0"]))
     assert model.temporal is None and model.window == 1
     shipped = FlagModel(get_config("shipped"))
     assert model.flow.context_encoder.net[0].in_features == shipped.flow.context_encoder.net[0].in_features
