@@ -83,3 +83,21 @@ def test_the_regressor_with_a_weight_average_keeps_the_average_it_validated(data
     # Same steps (the average does not steer training), other weights kept: the average's.
     assert any(not torch.equal(p, q) for p, q in zip(plain.parameters(), averaged.parameters(), strict=True))
     assert store.validation_mpjpe_mm(averaged, body, test) == pytest.approx(info["val_mpjpe_mm"], abs=0.01)
+
+
+def test_the_temporal_regressors_foot_speed_term_is_the_feet_error_speed_on_the_pairs(data):
+    from flag_avatar import rotations as R
+    from flag_avatar.body.kinematics import fk
+    from flag_avatar.data.contacts import FOOT_JOINTS
+    from flag_avatar.model.losses import error_speed
+
+    body, train, _, _ = data
+    idx = torch.arange(8, 16)
+    pairs = torch.cat([idx, idx - 1])  # frames t, then t - 1 of the same clips
+    pose, joints, betas = train.pose[pairs], train.joints[pairs], train.betas[pairs]
+    rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3) + 0.05 * torch.randn(len(pairs), 22, 3))
+    loss = [store.rotations_loss(rot, body, betas, pose, joints, 3.0, 1.0, 0.0, 30.0, w) for w in (0.0, 2.0)]
+    pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
+    feet = error_speed(pred, joints, 30.0, FOOT_JOINTS)
+    assert float(feet) > 0
+    assert float(loss[1] - loss[0]) == pytest.approx(2.0 * float(feet), rel=1e-4)

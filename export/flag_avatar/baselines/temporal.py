@@ -84,7 +84,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
     t0 = time.perf_counter()
     total = budget.max_steps
     losses: list[float] = []
-    pairs = budget.w_speed > 0
+    pairs = budget.w_speed > 0 or budget.w_foot_speed > 0
     pair_rate = cfg.rate if pairs else None
     for i in range(total):
         _cosine(opt, budget.lr, i, total)
@@ -96,7 +96,7 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
         model.train()
         rot = model.rotations(b["obs"], b["betas"], window)
         loss = rotations_loss(rot, body, b["betas"], b["pose"], b["joints"], budget.w_wrist,
-                              budget.w_joints, budget.w_speed, pair_rate)
+                              budget.w_joints, budget.w_speed, pair_rate, budget.w_foot_speed)
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -118,7 +118,8 @@ def train_temporal_regressor(data: Data, body: Any, budget: Budget, cfg: Tempora
     info = {"steps": total, "selected_step": best["step"], "val_mpjpe_mm": round(best["mpjpe_mm"], 2),
             "val_curve": curve, "seconds": round(time.perf_counter() - t0, 1), "batch": budget.batch,
             "hidden": budget.hidden, "depth": budget.depth, "ema": budget.ema, "w_wrist": budget.w_wrist,
-            "w_joints": budget.w_joints, "w_speed": budget.w_speed, "source_balance": budget.source_balance,
+            "w_joints": budget.w_joints, "w_speed": budget.w_speed,
+            "w_foot_speed": budget.w_foot_speed, "source_balance": budget.source_balance,
             "augment": augment is not None, "seed": budget.seed,
             "final_loss": float(sum(losses[-100:]) / max(1, len(losses[-100:])))}
     return model, info
@@ -160,6 +161,8 @@ def add_parser(sub: Any) -> None:
     t.add_argument("--w-joints", type=float, default=1.0, help="joint weight of the pose loss (as FLAG's)")
     t.add_argument("--w-speed", type=float, default=0.0,
                    help="weight of the error speed between consecutive frames (as FLAG's train.w_speed)")
+    t.add_argument("--w-foot-speed", type=float, default=0.0,
+                   help="weight of the feet's error speed on the same pairs (as FLAG's train.w_foot_speed)")
     t.add_argument("--ema", type=float, default=0.0,
                    help="decay of the running average of the weights, validated and kept (FLAG's train.ema)")
     t.add_argument("--hidden", type=int, default=1024, help="as the shipped per-frame regressor")
@@ -178,7 +181,8 @@ def main(args: argparse.Namespace) -> int:
     data = Data.load(args.data, args.val_frames, torch.device("cpu"), args.source_balance, args.window)
     body = load_body(args.body)
     budget = Budget(max_steps=args.max_steps, eval_every=args.eval_every, source_balance=args.source_balance,
-                    w_wrist=args.w_wrist, w_joints=args.w_joints, w_speed=args.w_speed, seed=args.seed,
+                    w_wrist=args.w_wrist, w_joints=args.w_joints, w_speed=args.w_speed,
+                    w_foot_speed=args.w_foot_speed, seed=args.seed,
                     ema=args.ema, hidden=args.hidden, depth=args.depth, batch=args.batch)
     augment = make_augment(body, TrainConfig()) if args.augment == "on" else None
     model, info = train_temporal_regressor(data, body, budget, cfg, augment)

@@ -48,6 +48,7 @@ class Budget:
     w_wrist: float = 3.0  # as FLAG's pose loss
     w_joints: float = 1.0
     w_speed: float = 0.0  # temporal regressor only: as FLAG's train.w_speed
+    w_foot_speed: float = 0.0  # temporal regressor only: as FLAG's train.w_foot_speed
     eval_every: int = 500  # validation for the regressor's step selection
     source_balance: float = 0.0  # as FLAG's train.source_balance: frame weight (frames of its source)^-x
 
@@ -95,12 +96,14 @@ def regressor_loss(
 
 def rotations_loss(rot: Tensor, body: Kinematics, betas: Tensor, pose: Tensor, joints: Tensor,
                    w_wrist: float, w_joints: float = 1.0, w_speed: float = 0.0,
-                   pair_rate: float | None = None) -> Tensor:
+                   pair_rate: float | None = None, w_foot_speed: float = 0.0) -> Tensor:
     """`regressor_loss` of predicted local rotations (B,22,3,3), whichever model predicted them; with
-    `pair_rate`, a batch of pairs of consecutive frames, plus w_speed * their `error_speed`."""
+    `pair_rate`, a batch of pairs of consecutive frames, plus w_speed * their `error_speed` and
+    w_foot_speed * the feet's."""
     gt_rot = R.axis_angle_to_matrix(pose.reshape(-1, 22, 3))
     pred, _ = fk(body, betas, R.matrix_to_axis_angle(rot))
-    return pose_loss(pose_terms(rot, pred, gt_rot, joints, pair_rate), w_wrist, w_joints, w_speed)
+    terms = pose_terms(rot, pred, gt_rot, joints, pair_rate)
+    return pose_loss(terms, w_wrist, w_joints, w_speed, w_foot_speed)
 
 
 def _split_batch(split: Split, idx: Tensor) -> dict[str, Tensor]:
