@@ -18,6 +18,7 @@ import {
   heightForHead,
   heightForViewer,
   HEIGHT_SIGMA,
+  HEIGHT_SIGMAS,
   STANDING_EYE_RISE,
   STANDING_EYE_RISES,
   heightRange,
@@ -35,6 +36,7 @@ interface Fixture {
   bodies: { betas: number[]; height: number; viewer_to_head: number[] }[];
   grips: Record<string, Record<'left' | 'right', { rotation: number[]; position: number[] }>>;
   height_sigma: number;
+  height_sigmas: { default: number; commercial: number };
   arm_span_sigma: number;
   rest_arm_spans: number[];
   arm_spans: { height: number; arm_span: number; height_sigma: number; arm_span_sigma: number; betas: number[]; body_height: number; body_arm_span: number }[];
@@ -132,6 +134,8 @@ describe('HeightCalibration', () => {
 describe('arm span calibration', () => {
   it('measures rest arm spans and solves betas of a height and a span as the Python reference does', () => {
     expect(HEIGHT_SIGMA).toBe(fixture.height_sigma);
+    expect(HEIGHT_SIGMAS).toEqual(fixture.height_sigmas);
+    expect(HEIGHT_SIGMA).toBe(HEIGHT_SIGMAS.default);
     expect(ARM_SPAN_SIGMA).toBe(fixture.arm_span_sigma);
     fixture.bodies.forEach((b, i) => expect(armSpan(body, b.betas)).toBeCloseTo(fixture.rest_arm_spans[i], 5));
     for (const c of fixture.arm_spans) {

@@ -24,6 +24,7 @@ from flag_avatar.device.xr import (
     ARM_SPAN_SIGMA,
     GRIP_GEOMETRY,
     HEIGHT_SIGMA,
+    HEIGHT_SIGMAS,
     STANDING_EYE_RISE,
     STANDING_EYE_RISES,
     VIEWER_REFERENCE_HEIGHT,
@@ -65,7 +66,8 @@ def device_vectors(body: BodyModel) -> dict:
                                   (1.62, 1.66, HEIGHT_SIGMA, ARM_SPAN_SIGMA), (1.88, 1.80, 0.05, 0.01),
                                   (1.55, 1.20, 1e-4, 1e-4), (2.4, 2.6, 0.01, 0.01))]
     return {"about": "python -m flag_avatar.device.fixtures; read by tests/unit/device-golden.test.ts",
-            "height_sigma": HEIGHT_SIGMA, "arm_span_sigma": ARM_SPAN_SIGMA, "arm_spans": spans,
+            "height_sigma": HEIGHT_SIGMA, "height_sigmas": HEIGHT_SIGMAS, "arm_span_sigma": ARM_SPAN_SIGMA,
+            "arm_spans": spans,
             "rest_arm_spans": [float(v) for v in arm_spans(body, np.array([r["betas"] for r in bodies]))],
             "viewer_to_head": VIEWER_TO_HEAD.tolist(), "reference_height": VIEWER_REFERENCE_HEIGHT,
             "standing_eye_rises": STANDING_EYE_RISES,

@@ -45,6 +45,7 @@ from flag_avatar.device.calibration import (
 from flag_avatar.device.eyes import eye_offsets
 from flag_avatar.device.xr import (
     GRIP_GEOMETRY,
+    HEIGHT_SIGMA,
     STANDING_EYE_RISE,
     VIEWER_REFERENCE_HEIGHT,
     WEBXR_ROTATIONS,
@@ -80,6 +81,7 @@ class Scenario:
     arm_span: bool = False
     tpose_deg: float = 8.0
     tpose_s: float = 2.0
+    height_sigma: float = HEIGHT_SIGMA  # the calibration's trust in the height, for the model set's data
 
 
 IDEAL = Scenario("ideal")
@@ -304,7 +306,7 @@ def device_split(split: Split, body: BodyModel, scenario: Scenario, seed: int = 
                                  "(hands='controllers')")
             # Its own draws, so the other scenarios' stay as they were.
             spans = tpose_spans(body, sc, betas.numpy()[first], holds, np.random.default_rng([seed, 1]))
-            clip_betas = np.stack([betas_for_height_and_span(body, h, a)
+            clip_betas = np.stack([betas_for_height_and_span(body, h, a, sc.height_sigma)
                                    for h, a in zip(heights, spans, strict=True)])
             heights = heights_of(body, clip_betas)  # the calibrated body's: the viewer offset scales with it
         else:

@@ -64,9 +64,11 @@ STANDING_EYE_RISES = {"default": 0.0313, "commercial": -0.0215}
 STANDING_EYE_RISE = STANDING_EYE_RISES["default"]
 
 # How far the two measurements of the body calibration miss, m (normal errors): the height from the standing
-# viewer and the arm span from a held T-pose (`python -m flag_avatar.device calibration-errors`, robust
-# spreads over a build's train clips). devices/arm-span-calibration.ts's HEIGHT_SIGMA and ARM_SPAN_SIGMA.
-HEIGHT_SIGMA = 0.019
+# viewer and the arm span from a held T-pose (`python -m flag_avatar.device calibration-errors [--data
+# .cache/dataset-commercial --standing-eye-rise -0.0215]`, robust spreads over a build's train clips). The
+# height's differs by build as the rise does. devices/arm-span-calibration.ts's HEIGHT_SIGMAS, ARM_SPAN_SIGMA.
+HEIGHT_SIGMAS = {"default": 0.019, "commercial": 0.054}
+HEIGHT_SIGMA = HEIGHT_SIGMAS["default"]
 ARM_SPAN_SIGMA = 0.024
 
 

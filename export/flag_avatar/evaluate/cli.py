@@ -26,7 +26,7 @@ from flag_avatar.body.load import load_body
 from flag_avatar.body.model import BodyModel
 from flag_avatar.data.dataset import split_sha256
 from flag_avatar.data.split import Split, open_split
-from flag_avatar.device.xr import STANDING_EYE_RISE
+from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import analyses, device, hands, methods, paired, planted, plots, report, temporal
 from flag_avatar.evaluate.data import select_frames
 from flag_avatar.evaluate.methods import METHOD_ORDER, Prediction
@@ -100,6 +100,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--standing-eye-rise", type=float, default=STANDING_EYE_RISE, metavar="M",
                    help="the device scenarios' height calibration: how far above the rest eyes the "
                         "model set's training bodies stand (device/xr.py STANDING_EYE_RISES)")
+    p.add_argument("--height-sigma", type=float, default=HEIGHT_SIGMA, metavar="M",
+                   help="the arm span calibration's height error for the model set's training bodies "
+                        "(device/xr.py HEIGHT_SIGMAS)")
     p.add_argument("--device-only", action="store_true",
                    help="evaluate the device section alone into --out-json's existing results (the rest "
                         "kept), then rewrite --out-md")
@@ -249,7 +252,7 @@ def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: 
     stream = select_frames(full, args.device_frames, args.window, args.seed + 4)
     return device.device_section(body, model, flag, regressor, full, main, stream.indices,
                                  LatentFitConfig(iterations=args.fit_iterations), args.seed, log,
-                                 args.standing_eye_rise)
+                                 args.standing_eye_rise, args.height_sigma)
 
 
 def _sum(*xs: Any) -> float | None:

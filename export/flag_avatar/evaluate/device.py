@@ -35,7 +35,7 @@ from flag_avatar.device.generator import (
     Scenario,
     device_split,
 )
-from flag_avatar.device.xr import STANDING_EYE_RISE
+from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.methods import joints_of
 from flag_avatar.hands.latent_fit import LatentFitConfig
@@ -81,17 +81,19 @@ def _frames(dev: DeviceSplit, idx: np.ndarray) -> tuple[Split, torch.Tensor, tor
 def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFlag | None,
                    regressor: TemporalRegressor | None, full: Split, indices: np.ndarray,
                    stream_indices: np.ndarray, fit: LatentFitConfig, seed: int = 0,
-                   log: Callable[[str], None] = print, standing_eye_rise: float = STANDING_EYE_RISE) -> dict:
+                   log: Callable[[str], None] = print, standing_eye_rise: float = STANDING_EYE_RISE,
+                   height_sigma: float = HEIGHT_SIGMA) -> dict:
     """Every scenario's rows: the temporal ones (and the sweep) on the frames `indices` of `full` (the main
     table's, so that `ideal` is its figure), `library_stream` on `stream_indices` (the latent fit is slow:
     a subset in windows); windows and the fit's warm start from the whole split, each scenario's
-    observations drawn with `seed`, the bodies calibrated with `standing_eye_rise` (the model set's). Every
+    observations drawn with `seed`, the bodies calibrated with `standing_eye_rise` and, with the arm span,
+    `height_sigma` (the model set's). Every
     row says how many frames it is on."""
     out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
-                 "standing_eye_rise": standing_eye_rise, "scenarios": {}}
+                 "standing_eye_rise": standing_eye_rise, "height_sigma": height_sigma, "scenarios": {}}
     true_heights = heights_of(body, full.betas.numpy()[indices])
     for k, sc in enumerate(SCENARIOS):
-        sc = replace(sc, standing_eye_rise=standing_eye_rise)
+        sc = replace(sc, standing_eye_rise=standing_eye_rise, height_sigma=height_sigma)
         t0 = time.perf_counter()
         dev = device_split(full, body, sc, seed + k)
         vis_all = dev.visible

@@ -435,7 +435,9 @@ def _calibration_note(dev: dict) -> str:
             f"on average ({fmt(sc['height_error_cm'])} cm signed)")
     span = dev["scenarios"].get("controllers_arm_span", {})
     if span.get("height_error_cm") is not None:
-        note += (f"; with the arm span the calibrated body's height misses it by "
+        sigma = dev.get("height_sigma")
+        trust = f" (the height taken as {100 * sigma:.1f} cm uncertain)" if sigma is not None else ""
+        note += (f"; with the arm span{trust} the calibrated body's height misses it by "
                  f"{fmt(span['height_error_abs_cm'])} cm ({fmt(span['height_error_cm'])} cm signed)")
     return note + "."
 

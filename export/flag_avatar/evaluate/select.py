@@ -38,7 +38,7 @@ from flag_avatar.body.load import load_body
 from flag_avatar.body.model import BodyModel
 from flag_avatar.data.split import Split, open_split
 from flag_avatar.device.generator import device_split
-from flag_avatar.device.xr import STANDING_EYE_RISE
+from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import device, hands, methods, paired, temporal
 from flag_avatar.evaluate.data import select_frames
 from flag_avatar.evaluate.metrics import jitter
@@ -70,6 +70,8 @@ def parser() -> argparse.ArgumentParser:
                         f"({', '.join(s.name for s in device.SCENARIOS)})")
     p.add_argument("--standing-eye-rise", type=float, default=STANDING_EYE_RISE, metavar="M",
                    help="with --device: the height calibration's (device/xr.py STANDING_EYE_RISES)")
+    p.add_argument("--height-sigma", type=float, default=HEIGHT_SIGMA, metavar="M",
+                   help="with --device: the arm span calibration's (device/xr.py HEIGHT_SIGMAS)")
     p.add_argument("--data", type=Path, default=ROOT / ".cache" / "dataset")
     p.add_argument("--split", default="val")
     p.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
@@ -194,7 +196,8 @@ def main(argv: list[str] | None = None) -> int:
             curves.append(f"{display(path)}: start {curve[0]:.3f}, lowest {curve[low]:.3f} at iteration "
                           f"{low}, end {curve[-1]:.3f} after {len(curve) - 1}{steep}")
     for k, sc in devices:
-        dev = device_split(full, body, replace(sc, standing_eye_rise=args.standing_eye_rise), args.seed + k)
+        dev = device_split(full, body, replace(sc, standing_eye_rise=args.standing_eye_rise,
+                                            height_sigma=args.height_sigma), args.seed + k)
         on, vis = dev.split.take(selection.indices), dev.visible[torch.as_tensor(selection.indices)]
         for path, reg in regressors:
             row(display(path), f"temporal regressor, {sc.name}", temporal.predict_temporal_regressor(

@@ -10,10 +10,14 @@ import { calibrationSeconds, TimedMedian } from './timed-median.js';
 
 /**
  * How far the two measurements miss, m (normal errors): the height from the standing viewer
- * (HeightCalibration) and the span from a held T-pose (ArmSpanCalibration), robust spreads over the
- * training clips' device simulation (`python -m flag_avatar.device calibration-errors`).
+ * (HeightCalibration) and the span from a held T-pose (ArmSpanCalibration), robust spreads over each model
+ * set's training clips in the device simulation (`python -m flag_avatar.device calibration-errors`). The
+ * height's differs by set as STANDING_EYE_RISES does: `default` for the 'default' and 'temporal' sets,
+ * `commercial` for 'commercial' and 'commercial-temporal' (their bodies stand less alike).
  */
-export const HEIGHT_SIGMA = 0.019;
+export const HEIGHT_SIGMAS = { default: 0.019, commercial: 0.054 } as const;
+/** The default set's HEIGHT_SIGMAS, betasForHeightAndArmSpan's default. */
+export const HEIGHT_SIGMA = HEIGHT_SIGMAS.default;
 export const ARM_SPAN_SIGMA = 0.024;
 
 interface SpanBasis {
@@ -68,7 +72,7 @@ function checkSigma(value: number, field: string): void {
 }
 
 export interface BodyMeasurementErrors {
-  /** The height's error, m. Default HEIGHT_SIGMA. */
+  /** The height's error, m: HEIGHT_SIGMAS[set]. Default HEIGHT_SIGMA (the default set's). */
   readonly heightSigma?: number;
   /** The arm span's error, m. Default ARM_SPAN_SIGMA. */
   readonly armSpanSigma?: number;

@@ -7,5 +7,5 @@ export type { RigidPose, XrTrackingOptions, XrTrackingFrame, XrHandSource, XrFra
 export { VIEWER_TO_HEAD, VIEWER_REFERENCE_HEIGHT, viewerOffset } from './viewer-offset.js';
 export { HeightCalibration, MAX_HEIGHT_BETA, betasForHeight, bodyHeight, heightForHead, heightForViewer, heightRange, STANDING_EYE_RISE, STANDING_EYE_RISES } from './height-calibration.js';
 export type { HeightCalibrationOptions, HeightEstimate } from './height-calibration.js';
-export { ArmSpanCalibration, ARM_SPAN_SIGMA, armSpan, betasForHeightAndArmSpan, HEIGHT_SIGMA } from './arm-span-calibration.js';
+export { ArmSpanCalibration, ARM_SPAN_SIGMA, armSpan, betasForHeightAndArmSpan, HEIGHT_SIGMA, HEIGHT_SIGMAS } from './arm-span-calibration.js';
 export type { ArmSpanCalibrationOptions, ArmSpanEstimate, BodyMeasurementErrors } from './arm-span-calibration.js';
