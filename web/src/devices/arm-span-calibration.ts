@@ -5,7 +5,7 @@
 import type { BodyModel, BodyState } from '../body/model.js';
 import { LEFT_WRIST_JOINT as LW, NUM_BETAS, RIGHT_WRIST_JOINT as RW } from '../body/skeleton.js';
 import { describe, FlagInputError } from '../errors/index.js';
-import { mapping, MAX_HEIGHT_BETA } from './height-calibration.js';
+import { checkBetas, mapping, MAX_HEIGHT_BETA } from './height-calibration.js';
 import { calibrationSeconds, TimedMedian } from './timed-median.js';
 
 /**
@@ -49,11 +49,6 @@ function basis(body: BodyModel): SpanBasis {
   const made = { state, d0, dirs };
   bases.set(body, made);
   return made;
-}
-
-function checkBetas(betas: ArrayLike<number>): void {
-  if (typeof betas !== 'object' || betas === null || betas.length !== NUM_BETAS) throw new FlagInputError('betas', `expected ${NUM_BETAS} numbers, got ${describe(betas)}`);
-  for (let i = 0; i < NUM_BETAS; i++) if (!Number.isFinite(betas[i])) throw new FlagInputError(`betas[${i}]`, `expected a finite number, got ${describe(betas[i])}`);
 }
 
 /** The rest-pose (T-pose) distance between the wrist joints of a body of `betas`, m. */

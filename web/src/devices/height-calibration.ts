@@ -43,15 +43,18 @@ function checkShape(shape: ArrayLike<number> | undefined): void {
   for (let i = 0; i < shape.length; i++) if (!Number.isFinite(shape[i])) throw new FlagInputError(`shape[${i}]`, `expected a finite number, got ${describe(shape[i])}`);
 }
 
+/** Throws FlagInputError naming `betas` (or the entry) unless it holds NUM_BETAS finite numbers. @internal */
+export function checkBetas(betas: ArrayLike<number>): void {
+  if (typeof betas !== 'object' || betas === null || betas.length !== NUM_BETAS) throw new FlagInputError('betas', `expected ${NUM_BETAS} numbers, got ${describe(betas)}`);
+  for (let i = 0; i < NUM_BETAS; i++) if (!Number.isFinite(betas[i])) throw new FlagInputError(`betas[${i}]`, `expected a finite number, got ${describe(betas[i])}`);
+}
+
 /** The standing height (m) of a body of `betas` through the body's linear height mapping (calibration.py heights_of). */
 export function bodyHeight(body: BodyModel, betas: ArrayLike<number>): number {
   const m = mapping(body);
-  if (typeof betas !== 'object' || betas === null || betas.length !== NUM_BETAS) throw new FlagInputError('betas', `expected ${NUM_BETAS} numbers, got ${describe(betas)}`);
+  checkBetas(betas);
   let h = m.h0;
-  for (let i = 0; i < NUM_BETAS; i++) {
-    if (!Number.isFinite(betas[i])) throw new FlagInputError(`betas[${i}]`, `expected a finite number, got ${describe(betas[i])}`);
-    h += m.coef[i] * betas[i];
-  }
+  for (let i = 0; i < NUM_BETAS; i++) h += m.coef[i] * betas[i];
   return h;
 }
 
