@@ -87,8 +87,7 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
     table's, so that `ideal` is its figure), `library_stream` on `stream_indices` (the latent fit is slow:
     a subset in windows); windows and the fit's warm start from the whole split, each scenario's
     observations drawn with `seed`, the bodies calibrated with `standing_eye_rise` and, with the arm span,
-    `height_sigma` (the model set's). Every
-    row says how many frames it is on."""
+    `height_sigma` (the model set's). Every row says how many frames it is on."""
     out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
                  "standing_eye_rise": standing_eye_rise, "height_sigma": height_sigma, "scenarios": {}}
     true_heights = heights_of(body, full.betas.numpy()[indices])
