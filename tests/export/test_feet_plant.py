@@ -190,3 +190,29 @@ def test_the_skeleton_of_a_body_matches_its_rest_joints():
     skeleton = PlantSkeleton.of(body)
     betas = torch.randn(3, 10, generator=torch.Generator().manual_seed(0), dtype=F64)
     torch.testing.assert_close(skeleton.rest(betas), body.rest_joints(betas.float()).double(), atol=1e-6, rtol=0)
+
+
+def test_a_touching_down_foot_is_held_ahead_along_its_motion():
+    """The anchor is led touchdown_lead seconds along the model ankle's (smoothed) horizontal velocity."""
+    from dataclasses import replace
+
+    body = StickBody(dtype=F64)
+    skeleton = PlantSkeleton.of(body)
+    n, fps, speed = 12, 30.0, 0.2
+    t = torch.arange(n, dtype=F64) / fps
+    translation = torch.zeros(n, 3, dtype=F64)
+    translation[:, 2] = speed * t
+    pose = torch.zeros(n, 66, dtype=F64)
+    contacts = torch.zeros(n, 2, dtype=F64)
+    contacts[6:] = 1.0  # both feet called down at frame 6, the body still gliding on
+    ankles = [a for _, _, a, _ in LEGS]
+    free_z = (skeleton.rest(torch.zeros(1, 10, dtype=F64))[0, ankles, 2] + translation[6, 2]).numpy()
+    for lead in (0.0, 0.12):
+        o = replace(FEET_DEFAULTS, touchdown_lead=lead, max_slip=1.0)
+        out = plant_clips(skeleton, np.zeros(n, int), torch.zeros(n, 10, dtype=F64), pose, pose, translation, t,
+                          translation + 1.6, torch.zeros(n, dtype=F64), contacts, o)
+        held_z = out.joints[6:, ankles, 2].numpy()
+        # Held: in place within the eased reach's millimetre, lead * speed ahead of the model's ankle at
+        # touchdown (the smoothed velocity is within 1% of the glide's after 5 frames of 0.03 s).
+        np.testing.assert_allclose(held_z, np.broadcast_to(held_z[0], held_z.shape), atol=1e-3)
+        np.testing.assert_allclose(held_z[0], free_z + lead * speed, atol=5e-4)

@@ -166,6 +166,7 @@ describe("solve({ feet: 'plant' })", () => {
       [{ stretchLimit: 1.5 }, 'options.feet.stretchLimit'],
       [{ dropTime: -1 }, 'options.feet.dropTime'],
       [{ softReach: 1.5 }, 'options.feet.softReach'],
+      [{ touchdownLead: -0.05 }, 'options.feet.touchdownLead'],
       [{ contactOn: 0.3, contactOff: 0.5 }, 'options.feet.contactOff'],
       [{ contactSource: {} as ContactSource }, 'options.feet.contactSource'],
     ] as const;

@@ -3,12 +3,13 @@ FEET_DEFAULTS) and `KinematicContacts` mirrors contacts.ts's interim contact est
 operation in float64, batched over independent streams (one row per stream, one call per frame), and
 `plant_clips` plants whole clips at once.
 
-While a foot is in contact its ankle is held where it touched down (horizontally where it was, lowered so
-its sole is on the floor) and the two-bone leg IK (hands.ik.solve_two_bone, the library's solveTwoBone)
-keeps it there as the pelvis moves; the body lowers rather than stretch a planted leg (following what the
-legs need with a critically damped lag), near full extension the IK eases the leg's reach, a leg that would
-stretch further or a foot whose contact ends is let go over a blend, and every sole point stays above the
-floor. Golden vectors: tests/fixtures/feet-plant.json (`python -m flag_avatar.feet.plant_fixtures`).
+While a foot is in contact its ankle is held where it touched down (horizontally where it was, led a little
+along its motion, lowered so its sole is on the floor) and the two-bone leg IK (hands.ik.solve_two_bone, the
+library's solveTwoBone) keeps it there as the pelvis moves; the body lowers rather than stretch a planted leg
+(following what the legs need with a critically damped lag), near full extension the IK eases the leg's
+reach, a leg that would stretch further or a foot whose contact ends is let go over a blend, and every sole
+point stays above the floor. Golden vectors: tests/fixtures/feet-plant.json
+(`python -m flag_avatar.feet.plant_fixtures`).
 """
 
 from __future__ import annotations
@@ -28,6 +29,9 @@ from flag_avatar.data.contacts import SOLE_HEIGHTS
 from flag_avatar.hands.ik import rotation_between, solve_two_bone
 
 F64 = torch.float64
+# Time constant (s) of the ankle's horizontal velocity that touchdown_lead reads: a frame's own step at 30 Hz,
+# a few frames' at 72-120 Hz, where one step is mostly noise.
+LEAD_VELOCITY_TIME = 0.03
 _W = TypeVar("_W", float, Tensor)
 SIDES = ("left", "right")
 # Each leg's chain (hip, knee, ankle, foot: the ball of the foot), left then right.
@@ -59,8 +63,9 @@ class FeetOptions:
     max_slip: float = 0.15
     drop_time: float = 0.15
     soft_reach: float = 0.97
-    contact_on: float = 0.5
+    contact_on: float = 0.4
     contact_off: float = 0.3
+    touchdown_lead: float = 0.12
     max_gap: float = 0.5
     teleport_distance: float = 0.5
 
@@ -289,6 +294,8 @@ class _Stream:
         self.pending_reset = False
         self.drop = 0.0
         self.drop_speed = 0.0
+        self.velocity = [[0.0, 0.0], [0.0, 0.0]]  # each model ankle's smoothed horizontal velocity (x, z)
+        self.last_ankle = [[0.0, 0.0], [0.0, 0.0]]
 
     def reset(self) -> None:
         self.last_time = None
@@ -324,17 +331,25 @@ class _Stream:
         `hip` (per leg) are the world ankle, the foot's world rotation and the world hip before planting,
         `bone` the rest ankle-to-foot vector, `reach` each leg's length times stretch_limit. Returns the
         drop; `released` is filled in."""
+        k = 1.0 - math.exp(-dt / LEAD_VELOCITY_TIME) if dt > 0 else 0.0
+        for s in range(2):
+            for c, axis in enumerate((0, 2)):
+                v = (ankle[s][axis] - self.last_ankle[s][c]) / dt if dt > 0 else 0.0
+                self.velocity[s][c] = self.velocity[s][c] + k * (v - self.velocity[s][c]) if dt > 0 else 0.0
+                self.last_ankle[s][c] = ankle[s][axis]
         for s in range(2):
             p = contacts[s]
             down = p >= o.contact_off if self.held[s] else p >= o.contact_on
             if down and not self.held[s]:
                 # From where the foot is shown now (mid-release too), lowered until its lowest sole point
-                # is on the floor.
-                w, anchor = ease(self.weight[s]), self.anchor[s]
+                # is on the floor, and led along the model ankle's motion: the decode lags the true foot
+                # into contact, so it lands further on than the frame it is first called down shows.
+                w, anchor, (vx, vz) = ease(self.weight[s]), self.anchor[s], self.velocity[s]
                 a = [ankle[s][i] + w * (anchor[i] - ankle[s][i]) for i in range(3)]
                 q = nlerp(turn[s], self.turn[s], w)
                 low = min(a[1] - SOLE_ANKLE, a[1] + rotate(q, bone[s])[1] - SOLE_FOOT)
-                self.anchor[s] = [a[0], a[1] - (low - floor), a[2]]
+                lead = o.touchdown_lead
+                self.anchor[s] = [a[0] + lead * vx, a[1] - (low - floor), a[2] + lead * vz]
                 self.turn[s] = q
                 self.held[s] = True
             elif not down and self.held[s]:

@@ -141,7 +141,7 @@ function readFeet(o: FeetCreateOptions | undefined): FeetCreateOptions {
   if (typeof o !== 'object' || o === null) throw new FlagInputError('options.feet', `expected an object, got ${describe(o)}`);
   const v = { ...FEET_DEFAULTS, ...o };
   if (typeof v.floorHeight !== 'number' || !Number.isFinite(v.floorHeight)) throw new FlagInputError('options.feet.floorHeight', `expected a finite number of metres, got ${describe(v.floorHeight)}`);
-  for (const k of ['releaseTime', 'maxPelvisDrop', 'dropTime'] as const) {
+  for (const k of ['releaseTime', 'maxPelvisDrop', 'dropTime', 'touchdownLead'] as const) {
     if (typeof v[k] !== 'number' || !(v[k] >= 0) || !Number.isFinite(v[k])) throw new FlagInputError(`options.feet.${k}`, `expected a number >= 0, got ${describe(v[k])}`);
   }
   for (const k of ['maxGap', 'teleportDistance', 'maxSlip'] as const) {

@@ -1,5 +1,5 @@
 // Planted feet on a solved stream: while a foot is in contact its ankle is held where it touched down
-// (horizontally where it was, lowered so its sole is on the floor), the foot keeps the rotation it
+// (horizontally where it was, led a little along its motion, lowered so its sole is on the floor), the foot keeps the rotation it
 // touched down with, and a two-bone leg IK keeps it there as the pelvis moves. The body lowers (a crouch)
 // rather than stretch a planted leg, following what the legs need with a critically damped lag; near
 // full extension the IK eases the leg's reach; a leg that would stretch further, or a foot whose contact
@@ -37,10 +37,16 @@ export interface FeetOptions {
    * straightening at once: near full extension a knee swings far for a millimetre of hip motion. 1: off. Default 0.97.
    */
   softReach?: number;
-  /** A foot plants when its contact probability reaches this. Default 0.5. */
+  /** A foot plants when its contact probability reaches this. Default 0.4. */
   contactOn?: number;
   /** ... and is released when it falls below this one. Default 0.3. */
   contactOff?: number;
+  /**
+   * Seconds of the model ankle's horizontal motion a foot is held ahead of where it is shown as it touches
+   * down: a decode lags the true foot into contact, so the foot lands further on than the frame it is first
+   * called down shows. 0: where it is shown. Default 0.12.
+   */
+  touchdownLead?: number;
   /** A longer gap between frames (s) releases both feet. Default 0.5, as the smoothing's. */
   maxGap?: number;
   /** A head jump beyond this (m) between frames releases both feet. Default 0.5, as the smoothing's. */
@@ -55,8 +61,9 @@ export const FEET_DEFAULTS: Readonly<Required<FeetOptions>> = {
   maxSlip: 0.15,
   dropTime: 0.15,
   softReach: 0.97,
-  contactOn: 0.5,
+  contactOn: 0.4,
   contactOff: 0.3,
+  touchdownLead: 0.12,
   maxGap: 0.5,
   teleportDistance: 0.5,
 };
@@ -106,12 +113,19 @@ export interface PlantFrame {
   readonly contacts?: FootContacts;
 }
 
+// Time constant (s) of the ankle velocity touchdownLead reads: a frame's own step at 30 Hz, a few frames' at
+// 72-120 Hz, where one step is mostly noise.
+const LEAD_VELOCITY_TIME = 0.03;
+
 interface FootState {
   held: boolean;
   weight: number;
   readonly anchor: Float64Array;
   /** The held foot's world rotation (x, y, z, w). */
   readonly turn: Float64Array;
+  /** The model ankle's smoothed horizontal velocity (x, z), and where it was last frame. */
+  readonly velocity: Float64Array;
+  readonly lastAnkle: Float64Array;
 }
 
 /** The per-stream state of planting: what each foot holds, and the last frame's time and head. */
@@ -183,6 +197,17 @@ export class FootPlanter {
       return bone[1];
     };
 
+    const k = dt > 0 ? 1 - Math.exp(-dt / LEAD_VELOCITY_TIME) : 0;
+    for (const side of FOOT_SIDES) {
+      const f = this.feet[side];
+      const { ankle } = FEET[side];
+      for (const [c, axis] of [[0, 0], [1, 2]] as const) {
+        const v = dt > 0 ? (world(ankle, axis) - f.lastAnkle[c]) / dt : 0;
+        f.velocity[c] = dt > 0 ? f.velocity[c] + k * (v - f.velocity[c]) : 0;
+        f.lastAnkle[c] = world(ankle, axis);
+      }
+    }
+
     // Touch down and lift off, with hysteresis on the probability.
     for (const side of FOOT_SIDES) {
       const f = this.feet[side];
@@ -190,12 +215,14 @@ export class FootPlanter {
       const down = f.held ? p >= o.contactOff : p >= o.contactOn;
       if (down && !f.held) {
         const { ankle } = FEET[side];
-        // From where the foot is shown now (mid-release too), lowered until its lowest sole point is on the floor.
+        // From where the foot is shown now (mid-release too), lowered until its lowest sole point is on the
+        // floor, and led along the model ankle's motion.
         const w = ease(f.weight);
         const a = [0, 1, 2].map((i) => world(ankle, i) + w * (f.anchor[i] - world(ankle, i)));
         nlerp(this.q, ankle * 4, f.turn, w, f.turn);
         const low = Math.min(a[1] - SOLE_HEIGHTS.ankle, a[1] + toeRise(side, f.turn) - SOLE_HEIGHTS.foot);
-        f.anchor.set([a[0], a[1] - (low - floor), a[2]]);
+        const lead = o.touchdownLead;
+        f.anchor.set([a[0] + lead * f.velocity[0], a[1] - (low - floor), a[2] + lead * f.velocity[1]]);
         f.held = true;
       } else if (!down && f.held) {
         f.held = false;
@@ -288,7 +315,7 @@ export class FootPlanter {
 }
 
 function footState(): FootState {
-  return { held: false, weight: 0, anchor: new Float64Array(3), turn: Float64Array.of(0, 0, 0, 1) };
+  return { held: false, weight: 0, anchor: new Float64Array(3), turn: Float64Array.of(0, 0, 0, 1), velocity: new Float64Array(2), lastAnkle: new Float64Array(2) };
 }
 
 /** [x, its speed] a step dt further on a critically damped approach to `target` (time constant `time`; at once where either is 0). */
