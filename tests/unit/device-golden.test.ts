@@ -188,10 +188,17 @@ describe('ArmSpanCalibration', () => {
   it('rejects bad samples by name and keeps what it had', () => {
     const cal = new ArmSpanCalibration();
     cal.add([0.7, 1.4, 0], [-0.7, 1.4, 0], 0);
-    expect(() => cal.add([0.7, Number.NaN, 0], [-0.7, 1.4, 0], 10)).toThrow(/leftWrist\[1\]/);
+    expect(() => cal.add([0.7, Number.NaN, 0], [-0.7, 1.4, 0], 10)).toThrow(/leftWrist: component y/);
     expect(() => cal.add([0.7, 1.4, 0], [-0.7, 1.4], 10)).toThrow(/rightWrist/);
     expect(() => cal.add([0.7, 1.4, 0], [-0.7, 1.4, 0], Number.NaN)).toThrow(/time/);
     expect(() => new ArmSpanCalibration({ seconds: -1 })).toThrow(/options.seconds/);
     expect(cal.estimate()).toEqual({ armSpan: 1.4, samples: 1 });
+  });
+
+  it('reads wrists as {x, y, z} too, as WebXR positions are', () => {
+    const cal = new ArmSpanCalibration();
+    cal.add({ x: 0.7, y: 1.4, z: 0 }, [-0.7, 1.4, 0], 0);
+    expect(cal.estimate()).toEqual({ armSpan: 1.4, samples: 1 });
+    expect(() => cal.add({ x: 0.7, y: 1.4 } as never, [-0.7, 1.4, 0], 10)).toThrow(/leftWrist: component z/);
   });
 });

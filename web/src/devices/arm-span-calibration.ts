@@ -5,6 +5,7 @@
 import type { BodyModel, BodyState } from '../body/model.js';
 import { LEFT_WRIST_JOINT as LW, NUM_BETAS, RIGHT_WRIST_JOINT as RW } from '../body/skeleton.js';
 import { describe, FlagInputError } from '../errors/index.js';
+import { MAX_COORDINATE, readVec3, type Vec3Like } from '../input/index.js';
 import { checkBetas, mapping, MAX_HEIGHT_BETA } from './height-calibration.js';
 import { calibrationSeconds, TimedMedian } from './timed-median.js';
 
@@ -142,11 +143,6 @@ export interface ArmSpanEstimate {
   readonly samples: number;
 }
 
-function readPoint(p: ArrayLike<number>, field: string): void {
-  if (typeof p !== 'object' || p === null || p.length !== 3) throw new FlagInputError(field, `expected a position [x, y, z] in metres, got ${describe(p)}`);
-  for (let i = 0; i < 3; i++) if (!Number.isFinite(p[i])) throw new FlagInputError(`${field}[${i}]`, `expected a finite number, got ${describe(p[i])}`);
-}
-
 /**
  * Collects the distance between the two wrists for `seconds` while the wearer holds a T-pose (ask them
  * to: arms straight out to the sides at shoulder height), then gives the arm span: `add()` each frame's
@@ -157,19 +153,25 @@ function readPoint(p: ArrayLike<number>, field: string): void {
 export class ArmSpanCalibration {
   private readonly spans: TimedMedian;
   private result: ArmSpanEstimate | null = null;
+  private readonly left = new Float64Array(3);
+  private readonly right = new Float64Array(3);
 
   constructor(options: ArmSpanCalibrationOptions = {}) {
     if (typeof options !== 'object' || options === null) throw new FlagInputError('options', `expected an object, got ${describe(options)}`);
     this.spans = new TimedMedian(calibrationSeconds(options.seconds));
   }
 
-  /** One frame: both wrists (m, any shared frame) at `time` (ms). Returns the estimate once `seconds` have passed. */
-  add(leftWrist: ArrayLike<number>, rightWrist: ArrayLike<number>, time: number): ArmSpanEstimate | null {
-    readPoint(leftWrist, 'leftWrist');
-    readPoint(rightWrist, 'rightWrist');
+  /**
+   * One frame: both wrists (m, any shared frame; [x, y, z] or {x, y, z} as tracking positions) at `time`
+   * (ms). Returns the estimate once `seconds` have passed.
+   */
+  add(leftWrist: Vec3Like, rightWrist: Vec3Like, time: number): ArmSpanEstimate | null {
+    const l = this.left, r = this.right;
+    readVec3(leftWrist, 'leftWrist', l, MAX_COORDINATE);
+    readVec3(rightWrist, 'rightWrist', r, MAX_COORDINATE);
     if (typeof time !== 'number' || !Number.isFinite(time)) throw new FlagInputError('time', `expected a finite number of milliseconds, got ${describe(time)}`);
     if (this.result) return this.result;
-    const span = Math.hypot(leftWrist[0] - rightWrist[0], leftWrist[1] - rightWrist[1], leftWrist[2] - rightWrist[2]);
+    const span = Math.hypot(l[0] - r[0], l[1] - r[1], l[2] - r[2]);
     if (this.spans.add(span, time)) this.result = this.estimate();
     return this.result;
   }
