@@ -84,6 +84,19 @@ class Scenario:
     height_sigma: float = HEIGHT_SIGMA  # the calibration's trust in the height, for the model set's data
 
 
+@dataclass(frozen=True)
+class SetCalibration:
+    """What a model set's calibration assumes of its training data (the library's STANDING_EYE_RISES and
+    HEIGHT_SIGMAS entries for the set), put on every calibrated scenario it is scored on."""
+
+    standing_eye_rise: float = STANDING_EYE_RISE
+    height_sigma: float = HEIGHT_SIGMA
+
+    def on(self, sc: Scenario) -> Scenario:
+        return replace(sc, standing_eye_rise=self.standing_eye_rise, height_sigma=self.height_sigma)
+
+
+DEFAULT_CALIBRATION = SetCalibration()  # the default and temporal sets'
 IDEAL = Scenario("ideal")
 CONTROLLERS = Scenario("controllers", hands="controllers", viewer="eyes", body="calibrated", offset="default",
                        hold_cm=1.5, hold_deg=5.0, head_noise_mm=1.0, hand_noise_mm=2.0, noise_deg=0.5,

@@ -26,6 +26,7 @@ from flag_avatar.body.load import load_body
 from flag_avatar.body.model import BodyModel
 from flag_avatar.data.dataset import split_sha256
 from flag_avatar.data.split import Split, open_split
+from flag_avatar.device.generator import SetCalibration
 from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import analyses, device, hands, methods, paired, planted, plots, report, temporal
 from flag_avatar.evaluate.data import select_frames
@@ -252,7 +253,7 @@ def _device(args: argparse.Namespace, body: Kinematics, model: FlagModel, full: 
     stream = select_frames(full, args.device_frames, args.window, args.seed + 4)
     return device.device_section(body, model, flag, regressor, full, main, stream.indices,
                                  LatentFitConfig(iterations=args.fit_iterations), args.seed, log,
-                                 args.standing_eye_rise, args.height_sigma)
+                                 SetCalibration(args.standing_eye_rise, args.height_sigma))
 
 
 def _sum(*xs: Any) -> float | None:

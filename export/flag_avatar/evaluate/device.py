@@ -29,13 +29,14 @@ from flag_avatar.data.split import Split
 from flag_avatar.device.calibration import heights_of
 from flag_avatar.device.generator import (
     CONTROLLERS,
+    DEFAULT_CALIBRATION,
     HAND_TRACKING,
     IDEAL,
     DeviceSplit,
     Scenario,
+    SetCalibration,
     device_split,
 )
-from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import hands, methods, temporal
 from flag_avatar.evaluate.methods import joints_of
 from flag_avatar.hands.latent_fit import LatentFitConfig
@@ -81,18 +82,19 @@ def _frames(dev: DeviceSplit, idx: np.ndarray) -> tuple[Split, torch.Tensor, tor
 def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFlag | None,
                    regressor: TemporalRegressor | None, full: Split, indices: np.ndarray,
                    stream_indices: np.ndarray, fit: LatentFitConfig, seed: int = 0,
-                   log: Callable[[str], None] = print, standing_eye_rise: float = STANDING_EYE_RISE,
-                   height_sigma: float = HEIGHT_SIGMA) -> dict:
+                   log: Callable[[str], None] = print,
+                   calibration: SetCalibration = DEFAULT_CALIBRATION) -> dict:
     """Every scenario's rows: the temporal ones (and the sweep) on the frames `indices` of `full` (the main
     table's, so that `ideal` is its figure), `library_stream` on `stream_indices` (the latent fit is slow:
     a subset in windows); windows and the fit's warm start from the whole split, each scenario's
-    observations drawn with `seed`, the bodies calibrated with `standing_eye_rise` and, with the arm span,
-    `height_sigma` (the model set's). Every row says how many frames it is on."""
+    observations drawn with `seed`, the bodies calibrated as the model set's `calibration` says. Every row
+    says how many frames it is on."""
     out: dict = {"seed": seed, "frames": int(len(indices)), "stream_frames": int(len(stream_indices)),
-                 "standing_eye_rise": standing_eye_rise, "height_sigma": height_sigma, "scenarios": {}}
+                 "standing_eye_rise": calibration.standing_eye_rise, "height_sigma": calibration.height_sigma,
+                 "scenarios": {}}
     true_heights = heights_of(body, full.betas.numpy()[indices])
     for k, sc in enumerate(SCENARIOS):
-        sc = replace(sc, standing_eye_rise=standing_eye_rise, height_sigma=height_sigma)
+        sc = calibration.on(sc)
         t0 = time.perf_counter()
         dev = device_split(full, body, sc, seed + k)
         vis_all = dev.visible
@@ -124,16 +126,16 @@ def device_section(body: BodyModel, model: FlagModel, temporal_flag: TemporalFla
         scores = ", ".join(f"{m} {r['mpjpe_full_cm']:.3f}" for m, r in rows.items())
         log(f"device {sc.name}: {scores} ({time.perf_counter() - t0:.0f} s)")
     if temporal_flag is not None:
-        out["sweep"] = robustness_sweep(body, temporal_flag, full, indices, seed, standing_eye_rise)
+        out["sweep"] = robustness_sweep(body, temporal_flag, full, indices, seed, calibration)
     return out
 
 
 def robustness_sweep(body: BodyModel, temporal_flag: TemporalFlag, full: Split, indices: np.ndarray,
-                     seed: int, standing_eye_rise: float = STANDING_EYE_RISE) -> dict:
+                     seed: int, calibration: SetCalibration = DEFAULT_CALIBRATION) -> dict:
     """flag_temporal_mu's full-body MPJPE and true hand error on the controllers scenario as the tracking
     noise (NOISE_MM, head and hands alike) or the hold error (HOLD_CM) grows, the rest as there."""
     def score(sc: Scenario) -> dict:
-        dev = device_split(full, body, replace(sc, standing_eye_rise=standing_eye_rise), seed)
+        dev = device_split(full, body, calibration.on(sc), seed)
         split = dev.split.take(indices)
         p = temporal.predict_flag_temporal(temporal_flag, dev.split, split, indices, visible=dev.visible)
         r = _row(body, split, p.pose, dev.visible[torch.as_tensor(indices)],

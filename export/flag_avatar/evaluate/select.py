@@ -37,7 +37,7 @@ from flag_avatar.baselines.temporal import TemporalRegressor
 from flag_avatar.body.load import load_body
 from flag_avatar.body.model import BodyModel
 from flag_avatar.data.split import Split, open_split
-from flag_avatar.device.generator import device_split
+from flag_avatar.device.generator import SetCalibration, device_split
 from flag_avatar.device.xr import HEIGHT_SIGMA, STANDING_EYE_RISE
 from flag_avatar.evaluate import device, hands, methods, paired, temporal
 from flag_avatar.evaluate.data import select_frames
@@ -195,9 +195,9 @@ def main(argv: list[str] | None = None) -> int:
                 steep = f", |grad log|det J|| at z = 0 {grad:.2f}"
             curves.append(f"{display(path)}: start {curve[0]:.3f}, lowest {curve[low]:.3f} at iteration "
                           f"{low}, end {curve[-1]:.3f} after {len(curve) - 1}{steep}")
+    calibration = SetCalibration(args.standing_eye_rise, args.height_sigma)
     for k, sc in devices:
-        dev = device_split(full, body, replace(sc, standing_eye_rise=args.standing_eye_rise,
-                                            height_sigma=args.height_sigma), args.seed + k)
+        dev = device_split(full, body, calibration.on(sc), args.seed + k)
         on, vis = dev.split.take(selection.indices), dev.visible[torch.as_tensor(selection.indices)]
         for path, reg in regressors:
             row(display(path), f"temporal regressor, {sc.name}", temporal.predict_temporal_regressor(
