@@ -65,7 +65,7 @@ class FeetOptions:
     soft_reach: float = 0.97
     contact_on: float = 0.4
     contact_off: float = 0.3
-    touchdown_lead: float = 0.12
+    touchdown_lead: float = 0.1
     max_gap: float = 0.5
     teleport_distance: float = 0.5
 

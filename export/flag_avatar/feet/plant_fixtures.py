@@ -197,7 +197,7 @@ def reset_stream() -> Stream:
     for i in range(30):
         t = i / 30
         pose, root = _leg_pose(-1.0, (0.0, 0.1), (0.05, 0.2))
-        frames.append(Frame(t, pose, root, np.array([0.02 * i, 0.05, -0.01 * i]),
+        frames.append(Frame(t, pose, root, np.array([0.005 * i, 0.05, -0.0025 * i]),
                             (0.9, 0.8), reset_before=i == 15))
     return Stream("reset", "both feet planted, reset() before frame 15, a floor at -0.02 m and a 0.3 s "
                   "release blend", np.zeros(NUM_BETAS),

@@ -44,7 +44,7 @@ export interface FeetOptions {
   /**
    * Seconds of the model ankle's horizontal motion a foot is held ahead of where it is shown as it touches
    * down: a decode lags the true foot into contact, so the foot lands further on than the frame it is first
-   * called down shows. 0: where it is shown. Default 0.12.
+   * called down shows. 0: where it is shown. Default 0.1.
    */
   touchdownLead?: number;
   /** A longer gap between frames (s) releases both feet. Default 0.5, as the smoothing's. */
@@ -63,7 +63,7 @@ export const FEET_DEFAULTS: Readonly<Required<FeetOptions>> = {
   softReach: 0.97,
   contactOn: 0.4,
   contactOff: 0.3,
-  touchdownLead: 0.12,
+  touchdownLead: 0.1,
   maxGap: 0.5,
   teleportDistance: 0.5,
 };
