@@ -1,8 +1,10 @@
-"""Planting options scored on a split: the temporal set's z = mu_H decodes planted with each set of
-FeetOptions, beside the same decodes free (the evaluation's flag_temporal_planted row, on any split and
-options). The library's defaults were chosen on val with it:
+"""Planting options scored on a split: a set's z = mu_H decodes planted with each set of FeetOptions,
+beside the same decodes free (the evaluation's flag_temporal_planted row, or with --per-frame its
+flag_mu_planted row, on any split and options). The library's defaults were chosen on val with both:
 
     python -m flag_avatar.evaluate.feet_options --split val --try "" "contact_on=0.6,contact_off=0.4"
+    python -m flag_avatar.evaluate.feet_options --split val --per-frame --checkpoint export/weights/flag.pt \
+        --try "" "contact_on=0.6,contact_off=0.4"
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ from flag_avatar.feet.contacts import ContactNet, load_contacts, predict_contact
 from flag_avatar.feet.decode import stream_inputs
 from flag_avatar.feet.plant import FEET_DEFAULTS, FeetOptions, PlantSkeleton, plant_clips
 from flag_avatar.model.flag import FlagModel as TemporalFlag
+from flag_avatar.model.surface import load_flag
 from flag_avatar.paths import ROOT, sha256_file
 
 CACHE = ROOT / ".cache" / "feet-options"
@@ -50,8 +53,10 @@ def parse_options(text: str) -> FeetOptions:
 
 
 def score_options(body: Kinematics, data: Path, split_name: str, checkpoint: Path, net: ContactNet,
-                  variants: Sequence[FeetOptions], log: Callable[[str], None] = print) -> list[dict]:
-    """One row per variant (and a first row 'free'): the COLUMNS, and the MPJPE's difference to free."""
+                  variants: Sequence[FeetOptions], log: Callable[[str], None] = print,
+                  per_frame: bool = False) -> list[dict]:
+    """One row per variant (and a first row 'free'): the COLUMNS, and the MPJPE's difference to free.
+    `checkpoint` is a temporal set's, or with `per_frame` a per-frame set's."""
     split = open_split(data, split_name)
     key = hashlib.sha256(f"{sha256_file(checkpoint)}:{sha256_file(split.path)}".encode()).hexdigest()[:16]
     cache = CACHE / f"{split_name}-{checkpoint.stem}-{key}.pt"
@@ -59,7 +64,11 @@ def score_options(body: Kinematics, data: Path, split_name: str, checkpoint: Pat
         pose = torch.load(cache, weights_only=True)
     else:
         log(f"decoding {split_name} with {checkpoint.name} (cached in {cache.parent.name}/)")
-        pose = predict_flag_temporal(TemporalFlag.load(checkpoint), split, split, np.arange(len(split))).pose
+        if per_frame:
+            pose = methods.predict_flag_mu(load_flag(checkpoint), split).pose
+        else:
+            model = TemporalFlag.load(checkpoint)
+            pose = predict_flag_temporal(model, split, split, np.arange(len(split))).pose
         cache.parent.mkdir(parents=True, exist_ok=True)
         torch.save(pose, cache)
     t, floor, restart = stream_inputs(split)
@@ -89,6 +98,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--body", type=Path, default=ROOT / "public" / "models" / "body.bin")
     ap.add_argument("--split", default="val")
     ap.add_argument("--checkpoint", type=Path, default=ROOT / "export" / "weights" / "flag-temporal.pt")
+    ap.add_argument("--per-frame", action="store_true",
+                    help="the checkpoint is a per-frame set's (the flag_mu_planted row)")
     ap.add_argument("--contacts", type=Path, default=ROOT / "export" / "weights" / "contacts.pt")
     ap.add_argument("--try", dest="variants", nargs="+", default=[""],
                     help="FeetOptions per variant, 'name=value,...' ('' the defaults)")
@@ -98,7 +109,8 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         ap.error(str(e))
     rows = score_options(load_body(args.body), args.data, args.split, args.checkpoint,
-                         load_contacts(args.contacts), variants, log=lambda m: print(m, flush=True))
+                         load_contacts(args.contacts), variants, log=lambda m: print(m, flush=True),
+                         per_frame=args.per_frame)
     print(json.dumps(rows, indent=1))
     return 0
 
