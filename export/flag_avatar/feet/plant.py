@@ -65,7 +65,7 @@ class FeetOptions:
     soft_reach: float = 0.97
     contact_on: float = 0.4
     contact_off: float = 0.3
-    touchdown_lead: float = 0.1
+    touchdown_lead: float = 0.09
     max_gap: float = 0.5
     teleport_distance: float = 0.5
 
@@ -258,6 +258,22 @@ def eased_goal(hip: Tensor, goal: Tensor, length: Tensor, soft: float) -> Tensor
     return hip + v * (eased / d.clamp_min(1e-12))[:, None]
 
 
+def lead_share(anchor: list[float], lead: list[float], hip: list[float], reach: float) -> float:
+    """How much of the horizontal `lead` (x, z) a touching-down foot at `anchor` takes: all of it, or as
+    much as keeps it within `reach` of the hip (lowered by the crouch so far), none where it is already
+    beyond. A lead the leg cannot reach would wait on the crouch, and the foot would slide meanwhile."""
+    dx, dy, dz = (anchor[i] - hip[i] for i in range(3))
+    lx, lz = lead
+    far = dx * dx + dy * dy + dz * dz - reach * reach
+    ll = lx * lx + lz * lz
+    if not ll > 0:
+        return 1.0
+    if far >= 0:
+        return 0.0
+    dl = dx * lx + dz * lz
+    return min(1.0, (-dl + math.sqrt(dl * dl - ll * far)) / ll)
+
+
 def nlerp(a: list[float], b: list[float], s: float) -> list[float]:
     """Unit quaternion (x, y, z, w) a share s of the way from a to b (normalised lerp, the short way)."""
     sign = -1.0 if a[0] * b[0] + a[1] * b[1] + a[2] * b[2] + a[3] * b[3] < 0 else 1.0
@@ -348,8 +364,10 @@ class _Stream:
                 a = [ankle[s][i] + w * (anchor[i] - ankle[s][i]) for i in range(3)]
                 q = nlerp(turn[s], self.turn[s], w)
                 low = min(a[1] - SOLE_ANKLE, a[1] + rotate(q, bone[s])[1] - SOLE_FOOT)
-                lead = o.touchdown_lead
-                self.anchor[s] = [a[0] + lead * vx, a[1] - (low - floor), a[2] + lead * vz]
+                a = [a[0], a[1] - (low - floor), a[2]]
+                k = lead_share(a, [o.touchdown_lead * vx, o.touchdown_lead * vz],
+                               [hip[s][0], hip[s][1] - self.drop, hip[s][2]], reach[s])
+                self.anchor[s] = [a[0] + k * o.touchdown_lead * vx, a[1], a[2] + k * o.touchdown_lead * vz]
                 self.turn[s] = q
                 self.held[s] = True
             elif not down and self.held[s]:

@@ -44,7 +44,7 @@ export interface FeetOptions {
   /**
    * Seconds of the model ankle's horizontal motion a foot is held ahead of where it is shown as it touches
    * down: a decode lags the true foot into contact, so the foot lands further on than the frame it is first
-   * called down shows. 0: where it is shown. Default 0.1.
+   * called down shows. 0: where it is shown. Default 0.09.
    */
   touchdownLead?: number;
   /** A longer gap between frames (s) releases both feet. Default 0.5, as the smoothing's. */
@@ -63,7 +63,7 @@ export const FEET_DEFAULTS: Readonly<Required<FeetOptions>> = {
   softReach: 0.97,
   contactOn: 0.4,
   contactOff: 0.3,
-  touchdownLead: 0.1,
+  touchdownLead: 0.09,
   maxGap: 0.5,
   teleportDistance: 0.5,
 };
@@ -221,8 +221,12 @@ export class FootPlanter {
         const a = [0, 1, 2].map((i) => world(ankle, i) + w * (f.anchor[i] - world(ankle, i)));
         nlerp(this.q, ankle * 4, f.turn, w, f.turn);
         const low = Math.min(a[1] - SOLE_HEIGHTS.ankle, a[1] + toeRise(side, f.turn) - SOLE_HEIGHTS.foot);
-        const lead = o.touchdownLead;
-        f.anchor.set([a[0] + lead * f.velocity[0], a[1] - (low - floor), a[2] + lead * f.velocity[1]]);
+        a[1] -= low - floor;
+        const { hip, knee } = FEET[side];
+        const reach = o.stretchLimit * (dist(rest, hip, rest, knee) + dist(rest, knee, rest, ankle));
+        const lx = o.touchdownLead * f.velocity[0], lz = o.touchdownLead * f.velocity[1];
+        const k = leadShare(a, lx, lz, [world(hip, 0), world(hip, 1) - this.drop, world(hip, 2)], reach);
+        f.anchor.set([a[0] + k * lx, a[1], a[2] + k * lz]);
         f.held = true;
       } else if (!down && f.held) {
         f.held = false;
@@ -316,6 +320,21 @@ export class FootPlanter {
 
 function footState(): FootState {
   return { held: false, weight: 0, anchor: new Float64Array(3), turn: Float64Array.of(0, 0, 0, 1), velocity: new Float64Array(2), lastAnkle: new Float64Array(2) };
+}
+
+/**
+ * How much of the horizontal lead (lx, lz) a touching-down foot at `anchor` takes: all of it, or as much as
+ * keeps it within `reach` of the hip (lowered by the crouch so far), none where it is already beyond. A lead
+ * the leg cannot reach would wait on the crouch, and the foot would slide meanwhile.
+ */
+function leadShare(anchor: number[], lx: number, lz: number, hip: number[], reach: number): number {
+  const dx = anchor[0] - hip[0], dy = anchor[1] - hip[1], dz = anchor[2] - hip[2];
+  const far = dx * dx + dy * dy + dz * dz - reach * reach;
+  const ll = lx * lx + lz * lz;
+  if (!(ll > 0)) return 1;
+  if (far >= 0) return 0;
+  const dl = dx * lx + dz * lz;
+  return Math.min(1, (-dl + Math.sqrt(dl * dl - ll * far)) / ll);
 }
 
 /** [x, its speed] a step dt further on a critically damped approach to `target` (time constant `time`; at once where either is 0). */
