@@ -216,3 +216,15 @@ def test_a_touching_down_foot_is_held_ahead_along_its_motion():
         # touchdown (the smoothed velocity is within 1% of the glide's after 5 frames of 0.03 s).
         np.testing.assert_allclose(held_z, np.broadcast_to(held_z[0], held_z.shape), atol=1e-3)
         np.testing.assert_allclose(held_z[0], free_z + lead * speed, atol=5e-4)
+
+
+def test_the_touchdown_lead_stays_within_the_legs_reach():
+    from flag_avatar.feet.plant import lead_share
+
+    hip = [0.0, 0.9, 0.0]
+    assert lead_share([0.0, 0.1, 0.0], [0.0, 0.05], hip, 0.85) == 1.0  # well within: all of it
+    assert lead_share([0.5, 0.1, 0.0], [0.05, 0.0], hip, 0.85) == 0.0  # already beyond: none
+    assert lead_share([0.0, 0.1, 0.0], [0.0, 0.0], hip, 0.85) == 1.0  # no motion
+    k = lead_share([0.0, 0.1, 0.2], [0.0, 0.4], hip, 0.85)
+    assert 0 < k < 1
+    assert np.hypot(0.8, 0.2 + k * 0.4) == pytest.approx(0.85, abs=1e-12)  # it ends at the reach
