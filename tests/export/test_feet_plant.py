@@ -219,7 +219,7 @@ def test_a_touching_down_foot_is_held_ahead_along_its_motion():
 
 
 def test_the_touchdown_lead_stays_within_the_legs_reach():
-    from flag_avatar.feet.plant import lead_share
+    from flag_avatar.feet.blend import lead_share
 
     hip = [0.0, 0.9, 0.0]
     assert lead_share([0.0, 0.1, 0.0], [0.0, 0.05], hip, 0.85) == 1.0  # well within: all of it
