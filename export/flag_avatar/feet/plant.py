@@ -278,9 +278,9 @@ class _Stream:
         k = 1.0 - math.exp(-dt / LEAD_VELOCITY_TIME) if dt > 0 else 0.0
         for s in range(2):
             for c, axis in enumerate((0, 2)):
-                v = (ankle[s][axis] - self.last_ankle[s][c]) / dt if dt > 0 else 0.0
-                self.velocity[s][c] = self.velocity[s][c] + k * (v - self.velocity[s][c]) if dt > 0 else 0.0
-                self.last_ankle[s][c] = ankle[s][axis]
+                x, v = ankle[s][axis], self.velocity[s][c]
+                self.velocity[s][c] = v + k * ((x - self.last_ankle[s][c]) / dt - v) if dt > 0 else 0.0
+                self.last_ankle[s][c] = x
         for s in range(2):
             p = contacts[s]
             down = p >= o.contact_off if self.held[s] else p >= o.contact_on
@@ -293,9 +293,9 @@ class _Stream:
                 q = nlerp(turn[s], self.turn[s], w)
                 low = min(a[1] - SOLE_ANKLE, a[1] + rotate(q, bone[s])[1] - SOLE_FOOT)
                 a = [a[0], a[1] - (low - floor), a[2]]
-                k = lead_share(a, [o.touchdown_lead * vx, o.touchdown_lead * vz],
-                               [hip[s][0], hip[s][1] - self.drop, hip[s][2]], reach[s])
-                self.anchor[s] = [a[0] + k * o.touchdown_lead * vx, a[1], a[2] + k * o.touchdown_lead * vz]
+                lx, lz = o.touchdown_lead * vx, o.touchdown_lead * vz
+                share = lead_share(a, [lx, lz], [hip[s][0], hip[s][1] - self.drop, hip[s][2]], reach[s])
+                self.anchor[s] = [a[0] + share * lx, a[1], a[2] + share * lz]
                 self.turn[s] = q
                 self.held[s] = True
             elif not down and self.held[s]:

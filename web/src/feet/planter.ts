@@ -1,6 +1,6 @@
 // Planted feet on a solved stream: while a foot is in contact its ankle is held where it touched down
-// (horizontally where it was, led a little along its motion, lowered so its sole is on the floor), the foot keeps the rotation it
-// touched down with, and a two-bone leg IK keeps it there as the pelvis moves. The body lowers (a crouch)
+// (horizontally where it was, led a little along its motion, lowered so its sole is on the floor), the
+// foot keeps the rotation it touched down with, and a two-bone leg IK keeps it there as the pelvis moves. The body lowers (a crouch)
 // rather than stretch a planted leg, following what the legs need with a critically damped lag; near
 // full extension the IK eases the leg's reach; a leg that would stretch further, or a foot whose contact
 // ends, is let go over a short eased blend; every sole point stays above the floor. Mirrored by
@@ -197,14 +197,17 @@ export class FootPlanter {
       return bone[1];
     };
 
+    // Each leg's reach (stretchLimit of hip-knee + knee-ankle), and each model ankle's smoothed horizontal velocity.
+    const reach = { left: 0, right: 0 };
     const k = dt > 0 ? 1 - Math.exp(-dt / LEAD_VELOCITY_TIME) : 0;
     for (const side of FOOT_SIDES) {
       const f = this.feet[side];
-      const { ankle } = FEET[side];
+      const { hip, knee, ankle } = FEET[side];
+      reach[side] = o.stretchLimit * (dist(rest, hip, rest, knee) + dist(rest, knee, rest, ankle));
       for (const [c, axis] of [[0, 0], [1, 2]] as const) {
-        const v = dt > 0 ? (world(ankle, axis) - f.lastAnkle[c]) / dt : 0;
-        f.velocity[c] = dt > 0 ? f.velocity[c] + k * (v - f.velocity[c]) : 0;
-        f.lastAnkle[c] = world(ankle, axis);
+        const x = world(ankle, axis);
+        f.velocity[c] = dt > 0 ? f.velocity[c] + k * ((x - f.lastAnkle[c]) / dt - f.velocity[c]) : 0;
+        f.lastAnkle[c] = x;
       }
     }
 
@@ -222,11 +225,10 @@ export class FootPlanter {
         nlerp(this.q, ankle * 4, f.turn, w, f.turn);
         const low = Math.min(a[1] - SOLE_HEIGHTS.ankle, a[1] + toeRise(side, f.turn) - SOLE_HEIGHTS.foot);
         a[1] -= low - floor;
-        const { hip, knee } = FEET[side];
-        const reach = o.stretchLimit * (dist(rest, hip, rest, knee) + dist(rest, knee, rest, ankle));
+        const { hip } = FEET[side];
         const lx = o.touchdownLead * f.velocity[0], lz = o.touchdownLead * f.velocity[1];
-        const k = leadShare(a, lx, lz, [world(hip, 0), world(hip, 1) - this.drop, world(hip, 2)], reach);
-        f.anchor.set([a[0] + k * lx, a[1], a[2] + k * lz]);
+        const share = leadShare(a, lx, lz, [world(hip, 0), world(hip, 1) - this.drop, world(hip, 2)], reach[side]);
+        f.anchor.set([a[0] + share * lx, a[1], a[2] + share * lz]);
         f.held = true;
       } else if (!down && f.held) {
         f.held = false;
@@ -240,11 +242,10 @@ export class FootPlanter {
     for (const side of FOOT_SIDES) {
       const f = this.feet[side];
       if (!f.held) continue;
-      const { hip, knee, ankle } = FEET[side];
-      const reach = o.stretchLimit * (dist(rest, hip, rest, knee) + dist(rest, knee, rest, ankle));
+      const { hip, ankle } = FEET[side];
       const dx = world(hip, 0) - f.anchor[0], dy = world(hip, 1) - f.anchor[1], dz = world(hip, 2) - f.anchor[2];
       const r = Math.hypot(dx, dz);
-      const need = r < reach ? Math.max(0, dy - Math.sqrt(reach * reach - r * r)) : Infinity;
+      const need = r < reach[side] ? Math.max(0, dy - Math.sqrt(reach[side] * reach[side] - r * r)) : Infinity;
       const slip = Math.hypot(world(ankle, 0) - f.anchor[0], world(ankle, 2) - f.anchor[2]);
       if (need > o.maxPelvisDrop || slip > o.maxSlip) {
         f.held = false;
